@@ -1,0 +1,374 @@
+//! The contact law: ball kinematics, clearance and waviness, Hertz contact,
+//! restoring force and stiffness (eq. 1–19 of the paper, MODEL.md §2).
+//!
+//! Every ball angle is ψ_c + φ_k with φ_k = π·k/N_b, k = 0..2N_b: even k are
+//! row 1, odd k row 2 (eq. 11). The trigonometry of φ_k (and of N_w·φ_k for
+//! waviness) is tabulated once per parameter set, so one evaluation costs three
+//! `sin_cos` calls plus a few multiplications and two square roots per ball.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::params::BearingParams;
+
+/// Precomputed trigonometry of one ball's fixed offset φ_k within the cage.
+#[derive(Clone, Copy, Debug, Default)]
+struct BallOffset {
+    cos_phi: f64,
+    sin_phi: f64,
+    /// cos, sin of N_irw·φ_k.
+    cos_inner: f64,
+    sin_inner: f64,
+    /// cos, sin of N_orw·φ_k.
+    cos_outer: f64,
+    sin_outer: f64,
+    /// (−1)^i for row i: −1 for row 1, +1 for row 2.
+    row_sign: f64,
+}
+
+/// One ball's contact, as callers see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallContact {
+    /// Row i ∈ {1, 2}.
+    pub row: usize,
+    /// Ball index j ∈ 0..N_b within its row.
+    pub index: usize,
+    /// Azimuth ψ_ij (rad), eq. 11.
+    pub azimuth: f64,
+    /// Contact deformation δ_ij (m), eq. 2; 0 when unloaded.
+    pub deformation: f64,
+    /// Contact load Q_ij (N), eq. 7.
+    pub load: f64,
+    /// Loaded contact angle α_ij (rad), eq. 14–15.
+    pub contact_angle: f64,
+}
+
+/// Aggregate contact quantities useful as outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactSummary {
+    /// Number of loaded balls in row 1 and row 2.
+    pub loaded_balls: [usize; 2],
+    /// Largest contact load Q_ij (N).
+    pub max_load: f64,
+}
+
+/// The geometry of one ball at one configuration, shared by every consumer.
+#[derive(Clone, Copy, Debug)]
+struct BallState {
+    k: usize,
+    sin_psi: f64,
+    cos_psi: f64,
+    row_sign: f64,
+    /// Radial and axial components of the loaded centre distance, eq. 4–5.
+    delta_r: f64,
+    delta_z: f64,
+    /// Loaded centre distance A_ij, eq. 6.
+    centre_distance: f64,
+    /// Contact deformation δ_ij > 0 (only loaded balls are visited).
+    deformation: f64,
+}
+
+/// The bearing: parameters plus everything derived from them once.
+#[derive(Clone, Debug)]
+pub struct Bearing {
+    params: BearingParams,
+    /// A = r_ir + r_or − D_b (eq. 3).
+    centre_distance: f64,
+    /// ω_c/ω_s (eq. 1).
+    cage_ratio: f64,
+    cos_alpha_0: f64,
+    sin_alpha_0: f64,
+    offsets: Vec<BallOffset>,
+}
+
+impl Bearing {
+    /// Derives the geometry tables. The parameters must have passed `validate()`.
+    pub fn new(params: BearingParams) -> Self {
+        let n_b = params.n_b;
+        let offsets = (0..2 * n_b)
+            .map(|k| {
+                let phi = std::f64::consts::PI * k as f64 / n_b as f64;
+                let (sin_phi, cos_phi) = phi.sin_cos();
+                let (sin_inner, cos_inner) = (params.n_irw as f64 * phi).sin_cos();
+                let (sin_outer, cos_outer) = (params.n_orw as f64 * phi).sin_cos();
+                BallOffset {
+                    cos_phi,
+                    sin_phi,
+                    cos_inner,
+                    sin_inner,
+                    cos_outer,
+                    sin_outer,
+                    row_sign: if k % 2 == 0 { -1.0 } else { 1.0 },
+                }
+            })
+            .collect();
+        let d_b = params.d_b;
+        let r_or = params.f_or * d_b;
+        let (sin_alpha_0, cos_alpha_0) = params.alpha_0.sin_cos();
+        Self {
+            centre_distance: params.centre_distance(),
+            cage_ratio: (r_or - d_b) / (2.0 * r_or - d_b),
+            cos_alpha_0,
+            sin_alpha_0,
+            offsets,
+            params,
+        }
+    }
+
+    pub fn params(&self) -> &BearingParams {
+        &self.params
+    }
+
+    /// Unloaded centre distance A (m), eq. 3.
+    pub fn centre_distance(&self) -> f64 {
+        self.centre_distance
+    }
+
+    /// Cage speed ω_c for shaft speed ω_s (eq. 1).
+    pub fn cage_speed(&self, omega_s: f64) -> f64 {
+        self.cage_ratio * omega_s
+    }
+
+    /// ω_c/ω_s = (r_or − D_b)/(2·r_or − D_b).
+    pub fn cage_ratio(&self) -> f64 {
+        self.cage_ratio
+    }
+
+    /// Pitch radius (r_or − D_b/2)·cos α0 (m).
+    pub fn pitch_radius(&self) -> f64 {
+        (self.params.f_or * self.params.d_b - 0.5 * self.params.d_b) * self.cos_alpha_0
+    }
+
+    /// Cage angle ψ0 + ∫ω_c dt = ψ0 + (ω_c/ω_s)·(θ_s − θ0_s), eq. 11 with no slip.
+    pub fn cage_angle(&self, theta_s: f64) -> f64 {
+        self.params.psi_0 + self.cage_ratio * (theta_s - self.params.theta0_s)
+    }
+
+    /// Visits every loaded ball at displacement `q` and shaft angle `theta_s`.
+    #[inline(always)]
+    fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, mut visit: impl FnMut(&BallState)) {
+        let p = &self.params;
+        let a = self.centre_distance;
+        let psi_c = self.cage_angle(theta_s);
+        let (sin_c, cos_c) = psi_c.sin_cos();
+        let inner = p.p_irw != 0.0;
+        let outer = p.p_orw != 0.0;
+        // Phases of the waviness terms common to all balls (eq. 9, 12).
+        let (sin_pi, cos_pi) = if inner {
+            (p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw).sin_cos()
+        } else {
+            (0.0, 0.0)
+        };
+        let (sin_po, cos_po) = if outer {
+            (p.n_orw as f64 * psi_c + p.theta0_orw).sin_cos()
+        } else {
+            (0.0, 0.0)
+        };
+        let a0_nominal = a - 0.5 * p.p_n;
+        for (k, o) in self.offsets.iter().enumerate() {
+            let sin_psi = sin_c * o.cos_phi + cos_c * o.sin_phi;
+            let cos_psi = cos_c * o.cos_phi - sin_c * o.sin_phi;
+            // Unloaded centre distance with clearance and waviness, eq. 8, 9, 12.
+            let mut a0 = a0_nominal;
+            if inner {
+                a0 -= p.p_irw * (sin_pi * o.cos_inner + cos_pi * o.sin_inner);
+            }
+            if outer {
+                a0 -= p.p_orw * (sin_po * o.cos_outer + cos_po * o.sin_outer);
+            }
+            let delta_r = a0 * self.cos_alpha_0 + q.x * sin_psi + q.y * cos_psi; // eq. 4
+            let delta_z = a0 * self.sin_alpha_0 + o.row_sign * q.z; // eq. 5
+            let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
+            let deformation = centre_distance - a; // eq. 2
+            if deformation > 0.0 {
+                visit(&BallState {
+                    k,
+                    sin_psi,
+                    cos_psi,
+                    row_sign: o.row_sign,
+                    delta_r,
+                    delta_z,
+                    centre_distance,
+                    deformation,
+                });
+            }
+        }
+    }
+
+    /// Contact load Q = K·δ^1.5 (eq. 7) and its derivative dQ/dδ = 1.5·K·δ^0.5.
+    #[inline(always)]
+    fn hertz(&self, deformation: f64) -> (f64, f64) {
+        let root = deformation.sqrt();
+        let k = self.params.k_contact;
+        (k * deformation * root, 1.5 * k * root)
+    }
+
+    /// Restoring force of all balls on the shaft, F_b (eq. 13).
+    pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
+        let mut f = Vector3::zeros();
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            let (load, _) = self.hertz(b.deformation);
+            // Q·(cos α sin ψ, cos α cos ψ, (−1)^i sin α) with cos α = δr/A_ij, sin α = δz/A_ij.
+            let g = load / b.centre_distance;
+            f += g * Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+        });
+        f
+    }
+
+    /// F_b and the diagonal of the tangent stiffness ∂F_b/∂q: what the equations of motion need.
+    pub fn restoring_force_and_tangent_diagonal(
+        &self,
+        q: &Vector3<f64>,
+        theta_s: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let mut f = Vector3::zeros();
+        let mut diag = Vector3::zeros();
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            let (load, slope) = self.hertz(b.deformation);
+            let inv_a = 1.0 / b.centre_distance;
+            let g = load * inv_a;
+            let h = (slope - g) * inv_a * inv_a;
+            let d = Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            f += g * d;
+            // g·J + h·d dᵀ on the diagonal; J = e_r e_rᵀ + e_z e_zᵀ.
+            diag += Vector3::new(
+                g * b.sin_psi * b.sin_psi + h * d.x * d.x,
+                g * b.cos_psi * b.cos_psi + h * d.y * d.y,
+                g + h * d.z * d.z,
+            );
+        });
+        (f, diag)
+    }
+
+    /// F_b and the full tangent stiffness ∂F_b/∂q (MODEL.md §2, closed form).
+    pub fn restoring_force_and_tangent(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Matrix3<f64>) {
+        let mut f = Vector3::zeros();
+        let mut k_t = Matrix3::zeros();
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            let (load, slope) = self.hertz(b.deformation);
+            let inv_a = 1.0 / b.centre_distance;
+            let g = load * inv_a;
+            let h = (slope - g) * inv_a * inv_a;
+            let d = Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
+            f += g * d;
+            k_t += g * (e_r * e_r.transpose()) + h * (d * d.transpose());
+            k_t[(2, 2)] += g;
+        });
+        (f, k_t)
+    }
+
+    /// Tangent stiffness ∂F_b/∂q (N/m), 3×3.
+    pub fn tangent_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Matrix3<f64> {
+        self.restoring_force_and_tangent(q, theta_s).1
+    }
+
+    /// Secant stiffness k_k = F_bk/q_k of eq. 16–19, regularised as in MODEL.md §2:
+    /// k_k = (F_bk(q) − F_bk(q with q_k = 0))/q_k, and the tangent diagonal where
+    /// |q_k| is too small for the difference to carry information.
+    pub fn secant_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
+        let (f, diag) = self.restoring_force_and_tangent_diagonal(q, theta_s);
+        self.secant_from(q, theta_s, &f, &diag)
+    }
+
+    /// The secant stiffness given F_b(q) and the tangent diagonal already computed at q.
+    pub(crate) fn secant_from(
+        &self,
+        q: &Vector3<f64>,
+        theta_s: f64,
+        f: &Vector3<f64>,
+        tangent_diagonal: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let mut k = *tangent_diagonal;
+        for axis in 0..3 {
+            if q[axis].abs() > SECANT_MIN_DISPLACEMENT {
+                let mut q0 = *q;
+                q0[axis] = 0.0;
+                let f0 = self.restoring_force(&q0, theta_s);
+                k[axis] = (f[axis] - f0[axis]) / q[axis];
+            }
+        }
+        k
+    }
+
+    /// Every ball's contact: azimuth, deformation, load and loaded contact angle.
+    pub fn ball_contacts(&self, q: &Vector3<f64>, theta_s: f64) -> Vec<BallContact> {
+        let n_b = self.params.n_b;
+        let psi_c = self.cage_angle(theta_s);
+        let mut balls: Vec<BallContact> = (0..2 * n_b)
+            .map(|k| BallContact {
+                row: 1 + k % 2,
+                index: k / 2,
+                azimuth: psi_c + std::f64::consts::PI * k as f64 / n_b as f64,
+                deformation: 0.0,
+                load: 0.0,
+                contact_angle: f64::NAN,
+            })
+            .collect();
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            let ball = &mut balls[b.k];
+            ball.deformation = b.deformation;
+            ball.load = self.hertz(b.deformation).0;
+            ball.contact_angle = b.delta_z.atan2(b.delta_r);
+        });
+        balls
+    }
+
+    /// Loaded balls per row and the largest contact load.
+    pub fn contact_summary(&self, q: &Vector3<f64>, theta_s: f64) -> ContactSummary {
+        let mut s = ContactSummary::default();
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            s.loaded_balls[b.k % 2] += 1;
+            s.max_load = s.max_load.max(self.hertz(b.deformation).0);
+        });
+        s
+    }
+
+    /// Elastic energy stored in the contacts, Σ (2/5)·K·δ^(5/2) (J).
+    pub fn contact_energy(&self, q: &Vector3<f64>, theta_s: f64) -> f64 {
+        let mut e = 0.0;
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            e += 0.4 * self.params.k_contact * b.deformation * b.deformation * b.deformation.sqrt();
+        });
+        e
+    }
+}
+
+/// Below this |q_k| (m) the secant difference quotient is replaced by the tangent diagonal,
+/// its limit: the quotient of two nearly equal forces would carry only rounding noise.
+pub const SECANT_MIN_DISPLACEMENT: f64 = 1e-13;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn derived_geometry_matches_model_md() {
+        let b = Bearing::new(BearingParams::default());
+        assert!((b.centre_distance() - 23.669625e-3).abs() < 1e-12);
+        assert!((b.cage_ratio() - 0.398580122).abs() < 1e-9);
+        assert!((b.pitch_radius() - 22.9038e-3).abs() < 1e-7);
+    }
+
+    #[test]
+    fn unloaded_bearing_carries_nothing() {
+        let b = Bearing::new(BearingParams { p_n: 10e-6, ..Default::default() });
+        let f = b.restoring_force(&Vector3::new(1e-6, -2e-6, 1e-6), 0.3);
+        assert_eq!(f, Vector3::zeros());
+    }
+
+    #[test]
+    fn ball_contacts_sum_to_restoring_force() {
+        let b = Bearing::new(BearingParams { n_b: 13, ..Default::default() });
+        let q = Vector3::new(3e-6, 20e-6, 10e-6);
+        let f = b.restoring_force(&q, 0.7);
+        let mut sum = Vector3::zeros();
+        for c in b.ball_contacts(&q, 0.7) {
+            if c.load > 0.0 {
+                let s = if c.row == 1 { -1.0 } else { 1.0 };
+                let (sa, ca) = c.contact_angle.sin_cos();
+                sum += c.load * Vector3::new(ca * c.azimuth.sin(), ca * c.azimuth.cos(), s * sa);
+            }
+        }
+        assert!((f - sum).norm() <= 1e-9 * f.norm(), "{f} vs {sum}");
+    }
+}

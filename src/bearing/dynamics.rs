@@ -1,0 +1,219 @@
+//! Equations of motion (eq. 20–25): unbalance, gravity, proportional damping.
+//!
+//! State y = (δx, δy, δz, δx', δy', δz', θ_s); θ_s is a state so that a
+//! speed ramp within a step is integrated exactly.
+
+use nalgebra::{SMatrix, SVector, Vector3};
+
+use super::contact::Bearing;
+use super::params::DampingLaw;
+
+/// Number of states.
+pub const N_STATES: usize = 7;
+/// The state vector (δx, δy, δz, δx', δy', δz', θ_s).
+pub type State = SVector<f64, N_STATES>;
+/// ∂f/∂y of the state equations.
+pub type Jacobian = SMatrix<f64, N_STATES, N_STATES>;
+
+/// Displacement part of a state.
+pub fn displacement(y: &State) -> Vector3<f64> {
+    y.fixed_rows::<3>(0).into_owned()
+}
+
+/// Velocity part of a state.
+pub fn velocity(y: &State) -> Vector3<f64> {
+    y.fixed_rows::<3>(3).into_owned()
+}
+
+/// Shaft angle θ_s of a state.
+pub fn shaft_angle(y: &State) -> f64 {
+    y[6]
+}
+
+/// Assembles a state from its parts.
+pub fn state(q: Vector3<f64>, v: Vector3<f64>, theta_s: f64) -> State {
+    State::from_column_slice(&[q.x, q.y, q.z, v.x, v.y, v.z, theta_s])
+}
+
+/// External inputs: applied load (F_x, F_y, F_z) and shaft speed ω_s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Inputs {
+    pub force: Vector3<f64>,
+    pub omega_s: f64,
+}
+
+/// Inputs linear in time over a step: `value` at `t0`, changing at `rate`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InputRamp {
+    pub t0: f64,
+    pub value: Inputs,
+    pub rate: Inputs,
+}
+
+impl InputRamp {
+    /// Inputs held constant.
+    pub fn constant(value: Inputs) -> Self {
+        Self { t0: 0.0, value, rate: Inputs::default() }
+    }
+
+    /// The inputs at time t.
+    #[inline]
+    pub fn at(&self, t: f64) -> Inputs {
+        let dt = t - self.t0;
+        Inputs {
+            force: self.value.force + self.rate.force * dt,
+            omega_s: self.value.omega_s + self.rate.omega_s * dt,
+        }
+    }
+}
+
+/// Everything the equations of motion compute at one state, for outputs and tests.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Ball restoring force F_b (N), eq. 13.
+    pub restoring_force: Vector3<f64>,
+    /// Diagonal of the tangent stiffness ∂F_b/∂q (N/m).
+    pub tangent_diagonal: Vector3<f64>,
+    /// Damping coefficients c_x, c_y, c_z (N·s/m), eq. 22.
+    pub damping: Vector3<f64>,
+    /// Unbalance force magnitude F_u (N), eq. 23.
+    pub unbalance: f64,
+    /// Acceleration (δx'', δy'', δz'') (m/s²), eq. 24–25.
+    pub acceleration: Vector3<f64>,
+}
+
+impl Bearing {
+    /// Unbalance force F_u = M·(e + sqrt(δx² + δy²))·ω_s² (eq. 23).
+    pub fn unbalance_force(&self, q: &Vector3<f64>, omega_s: f64) -> f64 {
+        let p = self.params();
+        p.mass * (p.e + q.x.hypot(q.y)) * omega_s * omega_s
+    }
+
+    /// External force on the shaft other than the bearing: load, gravity, unbalance.
+    pub fn external_force(&self, q: &Vector3<f64>, theta_s: f64, u: &Inputs) -> Vector3<f64> {
+        let p = self.params();
+        let f_u = self.unbalance_force(q, u.omega_s);
+        let (s, c) = theta_s.sin_cos();
+        Vector3::new(u.force.x + f_u * s, u.force.y + p.mass * p.g + f_u * c, u.force.z)
+    }
+
+    /// Evaluates the equations of motion at state y with inputs u.
+    #[inline]
+    pub fn evaluate(&self, y: &State, u: &Inputs) -> Evaluation {
+        let q = displacement(y);
+        let v = velocity(y);
+        let theta = shaft_angle(y);
+        let p = self.params();
+        let (f_b, diag) = self.restoring_force_and_tangent_diagonal(&q, theta);
+        let stiffness = match p.damping_law {
+            DampingLaw::Tangent => diag,
+            DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &diag),
+        };
+        let damping = p.sigma * stiffness;
+        let unbalance = self.unbalance_force(&q, u.omega_s);
+        let (s, c) = theta.sin_cos();
+        let external = Vector3::new(u.force.x + unbalance * s, u.force.y + p.mass * p.g + unbalance * c, u.force.z);
+        let acceleration = (external - f_b - damping.component_mul(&v)) / p.mass;
+        Evaluation { restoring_force: f_b, tangent_diagonal: diag, damping, unbalance, acceleration }
+    }
+
+    /// Right-hand side y' = f(t, y) with inputs u(t).
+    #[inline]
+    pub fn state_derivative(&self, y: &State, u: &Inputs) -> State {
+        let a = self.evaluate(y, u).acceleration;
+        State::from_column_slice(&[y[3], y[4], y[5], a.x, a.y, a.z, u.omega_s])
+    }
+
+    /// ∂f/∂y and ∂f/∂t at (t, y) for inputs ramping as `ramp`.
+    ///
+    /// Exact in the stiff terms (the tangent stiffness, the damping, unbalance);
+    /// the slow dependence of F_b and of the damping coefficients on θ_s and of
+    /// the damping coefficients on q is left out, which a W-method tolerates.
+    pub fn jacobian(&self, t: f64, y: &State, ramp: &InputRamp) -> (Jacobian, State) {
+        let p = self.params();
+        let u = ramp.at(t);
+        let q = displacement(y);
+        let theta = shaft_angle(y);
+        let (f_b, k_t) = self.restoring_force_and_tangent(&q, theta);
+        let stiffness = match p.damping_law {
+            DampingLaw::Tangent => k_t.diagonal(),
+            DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &k_t.diagonal()),
+        };
+        let inv_m = 1.0 / p.mass;
+        let w2 = u.omega_s * u.omega_s;
+        let (s, c) = theta.sin_cos();
+        let r = q.x.hypot(q.y);
+        let mut j = Jacobian::zeros();
+        for i in 0..3 {
+            j[(i, 3 + i)] = 1.0;
+            j[(3 + i, 3 + i)] = -p.sigma * stiffness[i] * inv_m;
+            for m in 0..3 {
+                j[(3 + i, m)] = -k_t[(i, m)] * inv_m;
+            }
+        }
+        if r > 0.0 {
+            // ∂F_u/∂q = M·ω²·(δx, δy, 0)/r acting along (sin θ, cos θ, 0).
+            for m in 0..2 {
+                let dr = q[m] / r;
+                j[(3, m)] += w2 * dr * s;
+                j[(4, m)] += w2 * dr * c;
+            }
+        }
+        let f_u = self.unbalance_force(&q, u.omega_s);
+        j[(3, 6)] = f_u * c * inv_m;
+        j[(4, 6)] = -f_u * s * inv_m;
+        // ∂f/∂t through the input ramp.
+        let df_u = 2.0 * p.mass * (p.e + r) * u.omega_s * ramp.rate.omega_s;
+        let mut f_t = State::zeros();
+        f_t[3] = (ramp.rate.force.x + df_u * s) * inv_m;
+        f_t[4] = (ramp.rate.force.y + df_u * c) * inv_m;
+        f_t[5] = ramp.rate.force.z * inv_m;
+        f_t[6] = ramp.rate.omega_s;
+        (j, f_t)
+    }
+
+    /// Mechanical energy with constant loads: kinetic + contact − work of load and gravity (J).
+    pub fn mechanical_energy(&self, y: &State, u: &Inputs) -> f64 {
+        let p = self.params();
+        let q = displacement(y);
+        let v = velocity(y);
+        let load = Vector3::new(u.force.x, u.force.y + p.mass * p.g, u.force.z);
+        0.5 * p.mass * v.norm_squared() + self.contact_energy(&q, shaft_angle(y)) - load.dot(&q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bearing::BearingParams;
+
+    #[test]
+    fn free_fall_without_contact() {
+        let b = Bearing::new(BearingParams { p_n: 40e-6, ..Default::default() });
+        let y = State::zeros();
+        let e = b.evaluate(&y, &Inputs::default());
+        assert_eq!(e.acceleration, Vector3::new(0.0, 9.81, 0.0));
+    }
+
+    #[test]
+    fn jacobian_matches_differences_in_q_and_v() {
+        let b = Bearing::new(BearingParams { sigma: 2.5e-5, e: 0.02, ..Default::default() });
+        let ramp = InputRamp::constant(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 });
+        let y = state(Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-4, -2e-4, 3e-5), 0.4);
+        let (j, _) = b.jacobian(0.0, &y, &ramp);
+        let u = ramp.at(0.0);
+        for col in 0..6 {
+            let h = if col < 3 { 1e-10 } else { 1e-6 };
+            let mut yp = y;
+            let mut ym = y;
+            yp[col] += h;
+            ym[col] -= h;
+            let fd = (b.state_derivative(&yp, &u) - b.state_derivative(&ym, &u)) / (2.0 * h);
+            for row in 0..7 {
+                let scale = j.column(col).amax().max(1.0);
+                // Only the damping coefficients' own q-dependence is left out of J.
+                assert!((j[(row, col)] - fd[row]).abs() <= 1e-3 * scale, "J[{row},{col}] {} vs {}", j[(row, col)], fd[row]);
+            }
+        }
+    }
+}

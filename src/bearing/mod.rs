@@ -1,0 +1,16 @@
+//! The bearing physics: plain, safe Rust that knows nothing of FMI.
+//!
+//! - [`params`]: parameters (Table 2) and their validation;
+//! - [`contact`]: the contact law — kinematics, clearance, waviness, Hertz, F_b, stiffness;
+//! - [`dynamics`]: equations of motion and their Jacobian;
+//! - [`equilibrium`]: the static equilibrium that starts every run.
+
+pub mod contact;
+pub mod dynamics;
+pub mod equilibrium;
+pub mod params;
+
+pub use contact::{BallContact, Bearing, ContactSummary};
+pub use dynamics::{Evaluation, InputRamp, Inputs, State};
+pub use equilibrium::Equilibrium;
+pub use params::{BearingError, BearingParams, DampingLaw};

@@ -1,0 +1,240 @@
+//! Bearing parameters (MODEL.md §3, the paper's Table 2 for BRF30) and their validation.
+
+use std::f64::consts::FRAC_PI_2;
+use std::fmt;
+
+/// Largest number of balls per row the model accepts.
+pub const MAX_BALLS_PER_ROW: usize = 256;
+/// Largest number of waviness lobes the model accepts.
+pub const MAX_LOBES: usize = 1000;
+
+/// How the damping coefficients c_x, c_y, c_z are derived from the stiffness (eq. 22).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DampingLaw {
+    /// C = σ·diag(∂F_b/∂q): the tangent ("linearized") stiffness of Lim & Singh. The default.
+    Tangent,
+    /// C = σ·k_secant, the literal eq. 16–19, regularised as in MODEL.md §2.
+    Secant,
+}
+
+impl DampingLaw {
+    /// The integer code used by the FMU parameter `damping_law`.
+    pub fn code(self) -> i32 {
+        match self {
+            DampingLaw::Tangent => 0,
+            DampingLaw::Secant => 1,
+        }
+    }
+
+    /// The law for an FMU integer code, if there is one.
+    pub fn from_code(code: i32) -> Option<Self> {
+        match code {
+            0 => Some(DampingLaw::Tangent),
+            1 => Some(DampingLaw::Secant),
+            _ => None,
+        }
+    }
+}
+
+/// Geometry, mass, contact and defect parameters, all SI.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BearingParams {
+    /// Ball diameter D_b (m).
+    pub d_b: f64,
+    /// Inner groove curvature factor f_ir = r_ir / D_b.
+    pub f_ir: f64,
+    /// Outer raceway curvature factor f_or = r_or / D_b.
+    pub f_or: f64,
+    /// Unloaded contact angle α0 (rad).
+    pub alpha_0: f64,
+    /// Balls per row N_b.
+    pub n_b: usize,
+    /// Rotor mass M = m_s + m_ir (kg).
+    pub mass: f64,
+    /// Hertz load–deflection factor K (N/m^1.5), eq. 7.
+    pub k_contact: f64,
+    /// Damping proportionality constant σ (s), eq. 22.
+    pub sigma: f64,
+    /// Mass eccentricity e (m), eq. 23.
+    pub e: f64,
+    /// Gravity along +y (m/s²).
+    pub g: f64,
+    /// Normal internal clearance P_n (m); negative is preload.
+    pub p_n: f64,
+    /// Inner race waviness amplitude P_irw (m).
+    pub p_irw: f64,
+    /// Inner race waviness lobes N_irw.
+    pub n_irw: usize,
+    /// Inner race waviness phase θ0_irw (rad).
+    pub theta0_irw: f64,
+    /// Outer race waviness amplitude P_orw (m).
+    pub p_orw: f64,
+    /// Outer race waviness lobes N_orw.
+    pub n_orw: usize,
+    /// Outer race waviness phase θ0_orw (rad).
+    pub theta0_orw: f64,
+    /// Azimuth of ball 0 of row 1, ψ0 (rad).
+    pub psi_0: f64,
+    /// Initial shaft angle θ0_s (rad).
+    pub theta0_s: f64,
+    /// Damping law (MODEL.md §2).
+    pub damping_law: DampingLaw,
+}
+
+impl Default for BearingParams {
+    /// Table 2 of the paper (BRF30) in SI units, no defects, e = 0.
+    fn default() -> Self {
+        Self {
+            d_b: 9.525e-3,
+            f_ir: 0.52,
+            f_or: 2.965,
+            alpha_0: 0.221831,
+            n_b: 11,
+            mass: 2.0,
+            k_contact: 5.92795e9,
+            sigma: 0.0025,
+            e: 0.0,
+            g: 9.81,
+            p_n: 0.0,
+            p_irw: 0.0,
+            n_irw: 0,
+            theta0_irw: 0.0,
+            p_orw: 0.0,
+            n_orw: 0,
+            theta0_orw: 0.0,
+            psi_0: 0.0,
+            theta0_s: 0.0,
+            damping_law: DampingLaw::Tangent,
+        }
+    }
+}
+
+/// Every way the bearing model can refuse or fail; each names what went wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BearingError {
+    /// A parameter or input outside its allowed range.
+    InvalidValue { name: &'static str, value: f64, allowed: &'static str },
+    /// Newton's method found no static equilibrium.
+    EquilibriumNotFound { iterations: usize, residual: f64 },
+}
+
+impl fmt::Display for BearingError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            BearingError::InvalidValue { name, value, allowed } => {
+                write!(f, "{name} = {value:e} is not allowed: {name} must be {allowed}")
+            }
+            BearingError::EquilibriumNotFound { iterations, residual } => write!(
+                f,
+                "no static equilibrium found after {iterations} Newton iterations \
+                 (residual {residual:e} N)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for BearingError {}
+
+/// `Ok` when `ok` holds, else the error that names the field.
+pub(crate) fn check(
+    ok: bool,
+    name: &'static str,
+    value: f64,
+    allowed: &'static str,
+) -> Result<(), BearingError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(BearingError::InvalidValue { name, value, allowed })
+    }
+}
+
+impl BearingParams {
+    /// Unloaded centre distance A = r_ir + r_or − D_b (eq. 3), m.
+    pub fn centre_distance(&self) -> f64 {
+        (self.f_ir + self.f_or - 1.0) * self.d_b
+    }
+
+    /// Rejects every impossible value, naming the field, the value and the allowed range.
+    pub fn validate(&self) -> Result<(), BearingError> {
+        let p = self;
+        check(p.d_b > 0.0 && p.d_b <= 1.0, "D_b", p.d_b, "in (0, 1] m")?;
+        check(p.f_ir > 0.5 && p.f_ir <= 10.0, "f_ir", p.f_ir, "in (0.5, 10]")?;
+        check(p.f_or > 0.5 && p.f_or <= 100.0, "f_or", p.f_or, "in (0.5, 100]")?;
+        check(p.alpha_0 > 0.0 && p.alpha_0 < FRAC_PI_2, "alpha_0", p.alpha_0, "in (0, pi/2) rad")?;
+        let n_b = p.n_b as f64;
+        check((1..=MAX_BALLS_PER_ROW).contains(&p.n_b), "N_b", n_b, "an integer in [1, 256]")?;
+        check(p.mass > 0.0 && p.mass <= 1e6, "M", p.mass, "in (0, 1e6] kg")?;
+        check(p.k_contact > 0.0 && p.k_contact <= 1e15, "K", p.k_contact, "in (0, 1e15] N/m^1.5")?;
+        check(p.sigma >= 0.0 && p.sigma <= 1.0, "sigma", p.sigma, "in [0, 1] s")?;
+        check(p.e >= 0.0 && p.e <= 1.0, "e", p.e, "in [0, 1] m")?;
+        check(p.g.abs() <= 1000.0, "g", p.g, "in [-1000, 1000] m/s2")?;
+        let a = p.centre_distance();
+        check(p.p_n.abs() <= 0.2 * a, "P_n", p.p_n, "finite with |P_n| <= 0.2*A (A = (f_ir + f_or - 1)*D_b)")?;
+        check(p.p_irw >= 0.0 && p.p_irw <= 0.05 * a, "P_irw", p.p_irw, "in [0, 0.05*A] m")?;
+        check(p.p_orw >= 0.0 && p.p_orw <= 0.05 * a, "P_orw", p.p_orw, "in [0, 0.05*A] m")?;
+        check(p.n_irw <= MAX_LOBES, "N_irw", p.n_irw as f64, "an integer in [0, 1000]")?;
+        check(p.n_orw <= MAX_LOBES, "N_orw", p.n_orw as f64, "an integer in [0, 1000]")?;
+        for (name, value) in [
+            ("theta0_irw", p.theta0_irw),
+            ("theta0_orw", p.theta0_orw),
+            ("psi_0", p.psi_0),
+            ("theta0_s", p.theta0_s),
+        ] {
+            check(value.abs() <= 1e6, name, value, "finite with |value| <= 1e6 rad")?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_2_defaults_are_valid() {
+        BearingParams::default().validate().unwrap();
+        let a = BearingParams::default().centre_distance();
+        assert!((a - 23.669625e-3).abs() < 1e-12, "A = {a}");
+    }
+
+    #[test]
+    fn every_bad_field_is_named() {
+        let cases: Vec<(&str, Box<dyn Fn(&mut BearingParams)>)> = vec![
+            ("D_b", Box::new(|p| p.d_b = 0.0)),
+            ("D_b", Box::new(|p| p.d_b = f64::NAN)),
+            ("f_ir", Box::new(|p| p.f_ir = 0.5)),
+            ("f_or", Box::new(|p| p.f_or = f64::INFINITY)),
+            ("alpha_0", Box::new(|p| p.alpha_0 = FRAC_PI_2)),
+            ("N_b", Box::new(|p| p.n_b = 0)),
+            ("N_b", Box::new(|p| p.n_b = 257)),
+            ("M", Box::new(|p| p.mass = -1.0)),
+            ("K", Box::new(|p| p.k_contact = 0.0)),
+            ("sigma", Box::new(|p| p.sigma = -1e-3)),
+            ("e", Box::new(|p| p.e = f64::NEG_INFINITY)),
+            ("P_n", Box::new(|p| p.p_n = 0.01)),
+            ("P_irw", Box::new(|p| p.p_irw = -1e-6)),
+            ("P_orw", Box::new(|p| p.p_orw = 1.0)),
+            ("N_irw", Box::new(|p| p.n_irw = 1001)),
+            ("psi_0", Box::new(|p| p.psi_0 = f64::NAN)),
+        ];
+        for (name, spoil) in cases {
+            let mut p = BearingParams::default();
+            spoil(&mut p);
+            match p.validate() {
+                Err(e @ BearingError::InvalidValue { .. }) => {
+                    let msg = e.to_string();
+                    assert!(msg.starts_with(name), "{msg} should name {name}");
+                    assert!(msg.contains("must be"), "{msg} should give the range");
+                }
+                other => panic!("{name}: expected an error, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn preload_is_physical() {
+        let p = BearingParams { p_n: -10e-6, ..Default::default() };
+        p.validate().unwrap();
+    }
+}

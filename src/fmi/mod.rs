@@ -1,0 +1,1 @@
+//! FMI layer (to come)

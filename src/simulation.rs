@@ -1,0 +1,223 @@
+//! A running simulation of the bearing: the physics plus an integrator plus
+//! time. The FMU wraps exactly this, so a Rust user gets the FMU's numbers.
+
+use std::fmt;
+
+use nalgebra::Vector3;
+
+use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
+use crate::bearing::{Bearing, BearingError, BearingParams, InputRamp, Inputs, State};
+use crate::solver::{BearingProblem, Integrator, Rk4, Rodas4, Solver, SolverError, Stats};
+
+/// Default relative tolerance of the adaptive integrator.
+pub const DEFAULT_TOLERANCE: f64 = 1e-6;
+
+/// Component scales for the absolute tolerance: 1 µm, 1 mm/s, 1 rad.
+pub fn nominal_state() -> State {
+    State::from_column_slice(&[1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3, 1.0])
+}
+
+/// Which integrator, with its settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolverSettings {
+    /// RODAS4, adaptive, relative tolerance and largest step (s).
+    Adaptive { tolerance: f64, max_step: f64 },
+    /// Classical RK4 at a fixed largest step (s).
+    FixedRk4 { step: f64 },
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings::Adaptive { tolerance: DEFAULT_TOLERANCE, max_step: f64::INFINITY }
+    }
+}
+
+impl SolverSettings {
+    pub fn build(self) -> Solver {
+        match self {
+            SolverSettings::Adaptive { tolerance, max_step } => {
+                let mut s = Rodas4::new(tolerance, nominal_state());
+                s.max_step = max_step;
+                Solver::Rodas4(s)
+            }
+            SolverSettings::FixedRk4 { step } => Solver::Rk4(Rk4 { step }),
+        }
+    }
+}
+
+/// Why a simulation could not start or go on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimulationError {
+    Bearing(BearingError),
+    Solver(SolverError),
+}
+
+impl fmt::Display for SimulationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimulationError::Bearing(e) => e.fmt(f),
+            SimulationError::Solver(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for SimulationError {}
+
+impl From<BearingError> for SimulationError {
+    fn from(e: BearingError) -> Self {
+        SimulationError::Bearing(e)
+    }
+}
+
+impl From<SolverError> for SimulationError {
+    fn from(e: SolverError) -> Self {
+        SimulationError::Solver(e)
+    }
+}
+
+/// Everything observable at the current time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outputs {
+    pub displacement: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+    pub acceleration: Vector3<f64>,
+    pub restoring_force: Vector3<f64>,
+    /// Secant stiffness k_x, k_y, k_z (eq. 16–19, regularised).
+    pub secant_stiffness: Vector3<f64>,
+    /// Diagonal of the tangent stiffness ∂F_b/∂q.
+    pub tangent_stiffness: Vector3<f64>,
+    /// Force transmitted to the housing, F_b + C·q'.
+    pub transmitted_force: Vector3<f64>,
+    pub shaft_angle: f64,
+    pub cage_speed: f64,
+    pub loaded_balls: [usize; 2],
+    pub max_contact_load: f64,
+}
+
+/// The part of a simulation that changes with time; cheap to copy (no heap).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    pub time: f64,
+    pub state: State,
+    pub inputs: InputRamp,
+    pub solver: Solver,
+    pub stats: Stats,
+}
+
+/// A bearing being simulated.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    bearing: Bearing,
+    pub(crate) now: Snapshot,
+}
+
+impl Simulation {
+    /// Validates the parameters and starts at the static equilibrium for `inputs`
+    /// at time `t0`, with zero velocity (MODEL.md §2).
+    pub fn at_equilibrium(
+        params: BearingParams,
+        inputs: Inputs,
+        settings: SolverSettings,
+        t0: f64,
+    ) -> Result<Self, SimulationError> {
+        params.validate()?;
+        let bearing = Bearing::new(params);
+        let theta0 = bearing.params().theta0_s;
+        let q0 = bearing.static_equilibrium(theta0, &inputs)?.displacement;
+        let ramp = InputRamp { t0, value: inputs, rate: Inputs::default() };
+        let now = Snapshot {
+            time: t0,
+            state: state(q0, Vector3::zeros(), theta0),
+            inputs: ramp,
+            solver: settings.build(),
+            stats: Stats::default(),
+        };
+        Ok(Self { bearing, now })
+    }
+
+    pub fn bearing(&self) -> &Bearing {
+        &self.bearing
+    }
+
+    pub fn time(&self) -> f64 {
+        self.now.time
+    }
+
+    pub fn state(&self) -> &State {
+        &self.now.state
+    }
+
+    pub fn stats(&self) -> Stats {
+        self.now.stats
+    }
+
+    /// The inputs now, and how fast they change.
+    pub fn inputs(&self) -> &InputRamp {
+        &self.now.inputs
+    }
+
+    /// Sets the inputs at the current time and their rates over the coming steps.
+    pub fn set_inputs(&mut self, value: Inputs, rate: Inputs) {
+        self.now.inputs = InputRamp { t0: self.now.time, value, rate };
+    }
+
+    /// The time-varying part, to save and restore.
+    pub fn snapshot(&self) -> &Snapshot {
+        &self.now
+    }
+
+    /// Restores a snapshot taken from a simulation of the same bearing.
+    pub fn restore(&mut self, snapshot: &Snapshot) {
+        self.now.clone_from(snapshot);
+    }
+
+    /// Advances by h: inputs follow their ramp, and are left at their value at the new time.
+    /// On error the simulation is left as it was.
+    pub fn advance(&mut self, h: f64) -> Result<(), SolverError> {
+        self.advance_to(self.now.time + h)
+    }
+
+    /// Advances to `t_end` (see [`Simulation::advance`]).
+    pub fn advance_to(&mut self, t_end: f64) -> Result<(), SolverError> {
+        let problem = BearingProblem { bearing: &self.bearing, inputs: self.now.inputs };
+        let mut t = self.now.time;
+        let mut y = self.now.state;
+        let mut solver = self.now.solver.clone();
+        let mut stats = self.now.stats;
+        solver.integrate(&problem, &mut t, &mut y, t_end, &mut stats)?;
+        self.now.time = t_end;
+        self.now.state = y;
+        self.now.solver = solver;
+        self.now.stats = stats;
+        let ramp = self.now.inputs;
+        self.now.inputs = InputRamp { t0: t_end, value: ramp.at(t_end), rate: ramp.rate };
+        Ok(())
+    }
+
+    /// The outputs at the current time and inputs.
+    pub fn outputs(&self) -> Outputs {
+        outputs_at(&self.bearing, &self.now.state, &self.now.inputs.at(self.now.time))
+    }
+}
+
+/// The outputs of `bearing` at state y with inputs u.
+pub fn outputs_at(bearing: &Bearing, y: &State, u: &Inputs) -> Outputs {
+    let q = displacement(y);
+    let v = velocity(y);
+    let theta = shaft_angle(y);
+    let e = bearing.evaluate(y, u);
+    let summary = bearing.contact_summary(&q, theta);
+    Outputs {
+        displacement: q,
+        velocity: v,
+        acceleration: e.acceleration,
+        restoring_force: e.restoring_force,
+        secant_stiffness: bearing.secant_from(&q, theta, &e.restoring_force, &e.tangent_diagonal),
+        tangent_stiffness: e.tangent_diagonal,
+        transmitted_force: e.restoring_force + e.damping.component_mul(&v),
+        shaft_angle: theta,
+        cage_speed: bearing.cage_speed(u.omega_s),
+        loaded_balls: summary.loaded_balls,
+        max_contact_load: summary.max_load,
+    }
+}

@@ -1,0 +1,204 @@
+//! RODAS4: Hairer & Wanner's stiffly accurate, L-stable Rosenbrock method of
+//! order 4 with an embedded order-3 estimate (Solving ODEs II, §IV.7), with
+//! step-size control.
+//!
+//! Why this method: the default bearing (σ = 0.0025 s) has a fast root near
+//! −2·10^5 1/s, so any explicit method is held to h ≈ 1e-5 s by stability,
+//! while the response it must follow (ball passage, waviness lines) is slow.
+//! An L-stable linearly implicit method steps over the fast root at the cost of
+//! one 7×7 LU per step and no Newton iteration; stiff accuracy keeps the error
+//! estimate honest when the fast modes are excited (contact onset). In the
+//! lightly damped regime the same method runs accuracy-limited at order 4.
+//! Each step is formed as
+//!   (I/(hγ) − J)·k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (c_ij/h)·k_j + h·γ_i·∂f/∂t,
+//!   y_new = y + Σ m_i k_i, error = k_6.
+
+use super::{Integrator, OdeProblem, SolverError, Stats, MAX_STEPS_PER_CALL};
+use crate::bearing::dynamics::{Jacobian, State, N_STATES};
+
+const STAGES: usize = 6;
+const GAMMA: f64 = 0.25;
+const ALPHA: [f64; STAGES] = [0.0, 0.386, 0.21, 0.63, 1.0, 1.0];
+const GAMMA_I: [f64; STAGES] = [0.25, -0.1043, 0.1035, -0.3620000000000023e-01, 0.0, 0.0];
+/// Strictly lower triangular a_ij, row-wise.
+const A: [[f64; 5]; STAGES] = [
+    [0.0; 5],
+    [1.544, 0.0, 0.0, 0.0, 0.0],
+    [0.9466785280815826, 0.2557011698983284, 0.0, 0.0, 0.0],
+    [3.314825187068521, 2.896124015972201, 0.9986419139977817, 0.0, 0.0],
+    [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 0.0],
+    [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0],
+];
+/// Strictly lower triangular c_ij, row-wise.
+const C: [[f64; 5]; STAGES] = [
+    [0.0; 5],
+    [-5.6688, 0.0, 0.0, 0.0, 0.0],
+    [-2.430093356833875, -0.2063599157091915, 0.0, 0.0, 0.0],
+    [-0.1073529058151375, -9.594562251023355, -20.47028614809616, 0.0, 0.0],
+    [7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160, 0.0],
+    [8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054],
+];
+const M: [f64; STAGES] = [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0, 1.0];
+
+/// Smallest step (s) before the integration is declared a failure.
+pub const MIN_STEP: f64 = 1e-13;
+
+/// RODAS4 with error-per-step control in a weighted RMS norm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rodas4 {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance per state component.
+    pub atol: State,
+    /// Largest step (s).
+    pub max_step: f64,
+    /// The step the controller proposes next; 0 before the first step.
+    pub next_step: f64,
+}
+
+impl Rodas4 {
+    /// Tolerance `rtol`, and absolute tolerance `rtol·nominal` per component.
+    pub fn new(rtol: f64, nominal: State) -> Self {
+        Self { rtol, atol: nominal * rtol, max_step: f64::INFINITY, next_step: 0.0 }
+    }
+
+    fn error_norm(&self, y: &State, y_new: &State, err: &State) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..N_STATES {
+            let w = self.atol[i] + self.rtol * y[i].abs().max(y_new[i].abs());
+            let e = err[i] / w;
+            sum += e * e;
+        }
+        (sum / N_STATES as f64).sqrt()
+    }
+
+    /// One attempted step of size h from (t, y), with J and ∂f/∂t at (t, y).
+    fn attempt<P: OdeProblem>(
+        problem: &P,
+        t: f64,
+        y: &State,
+        h: f64,
+        jac: &(Jacobian, State),
+        stats: &mut Stats,
+    ) -> Option<(State, State)> {
+        let (j, f_t) = jac;
+        let w = Jacobian::identity() / (h * GAMMA) - j;
+        let lu = w.lu();
+        let mut k = [State::zeros(); STAGES];
+        for i in 0..STAGES {
+            let mut yi = *y;
+            let mut rhs_extra = State::zeros();
+            for jdx in 0..i {
+                yi += A[i][jdx] * k[jdx];
+                rhs_extra += (C[i][jdx] / h) * k[jdx];
+            }
+            let fi = problem.rhs(t + ALPHA[i] * h, &yi);
+            stats.rhs_evaluations += 1;
+            let rhs = fi + rhs_extra + (h * GAMMA_I[i]) * f_t;
+            k[i] = lu.solve(&rhs)?;
+        }
+        let mut y_new = *y;
+        for i in 0..STAGES {
+            y_new += M[i] * k[i];
+        }
+        Some((y_new, k[STAGES - 1]))
+    }
+}
+
+impl Integrator for Rodas4 {
+    fn integrate<P: OdeProblem>(
+        &mut self,
+        problem: &P,
+        t: &mut f64,
+        y: &mut State,
+        t_end: f64,
+        stats: &mut Stats,
+    ) -> Result<(), SolverError> {
+        if self.next_step <= 0.0 || !self.next_step.is_finite() {
+            self.next_step = 1e-6;
+        }
+        let mut steps = 0u64;
+        let mut jac: Option<(Jacobian, State)> = None;
+        while *t < t_end {
+            let remaining = t_end - *t;
+            let planned = self.next_step.min(self.max_step);
+            // Stretch by up to 10 % to land on t_end instead of leaving a sliver.
+            let h = if planned * 1.1 >= remaining { remaining } else { planned };
+            if h < MIN_STEP {
+                return Err(SolverError::StepSizeUnderflow { t: *t, h });
+            }
+            if steps >= MAX_STEPS_PER_CALL {
+                return Err(SolverError::TooManySteps { t: *t, steps });
+            }
+            steps += 1;
+            let jacobian = jac.get_or_insert_with(|| {
+                stats.jacobian_evaluations += 1;
+                problem.jacobian(*t, y)
+            });
+            let outcome = Self::attempt(problem, *t, y, h, jacobian, stats);
+            let (y_new, err) = match outcome {
+                Some((y_new, err)) if y_new.iter().all(|v| v.is_finite()) => (y_new, err),
+                _ => {
+                    stats.rejected_steps += 1;
+                    self.next_step = 0.1 * h;
+                    continue;
+                }
+            };
+            let norm = self.error_norm(y, &y_new, &err);
+            if !norm.is_finite() {
+                stats.rejected_steps += 1;
+                self.next_step = 0.1 * h;
+                continue;
+            }
+            let factor = (0.9 * norm.max(1e-10).powf(-0.25)).clamp(0.2, 6.0);
+            if norm <= 1.0 {
+                *y = y_new;
+                *t = if h == remaining { t_end } else { *t + h };
+                stats.accepted_steps += 1;
+                jac = None;
+                // A step cut short to land on t_end says nothing against the planned size.
+                self.next_step = if h < planned { planned.max(h * factor) } else { h * factor };
+            } else {
+                stats.rejected_steps += 1;
+                self.next_step = h * factor.min(1.0);
+            }
+        }
+        if y.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(SolverError::NonFinite { t: *t })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_problems::*;
+    use super::*;
+
+    fn run(o: &Oscillator, rtol: f64) -> (f64, Stats) {
+        let mut y = State::zeros();
+        y[0] = 1.0;
+        let mut t = 0.0;
+        let mut stats = Stats::default();
+        let mut s = Rodas4::new(rtol, State::repeat(1.0));
+        // Many communication points, as an FMU sees them.
+        for n in 1..=100 {
+            s.integrate(o, &mut t, &mut y, n as f64 * 1e-3, &mut stats).unwrap();
+        }
+        ((y[0] - exact_position(o, 0.1)).abs(), stats)
+    }
+
+    #[test]
+    fn error_falls_with_tolerance_on_a_stiff_problem() {
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e5 };
+        let (e1, s1) = run(&o, 1e-4);
+        let (e2, s2) = run(&o, 1e-6);
+        let (e3, s3) = run(&o, 1e-8);
+        assert!(e2 < e1 && e3 < e2, "{e1} {e2} {e3}");
+        assert!(e3 < 1e-6, "{e3}");
+        // L-stability: the 2e5 1/s root does not limit the step.
+        assert!(s1.accepted_steps < 2000, "{s1:?}");
+        assert!(s2.rhs_evaluations < s3.rhs_evaluations, "{s2:?} {s3:?}");
+    }
+}
