@@ -75,3 +75,176 @@ fn reference_equilibria_of_model_md_section_6() {
         assert!((f_n - want).amax() < 0.5 + 1e-9, "F = {:?}: f_n = {f_n} Hz, want {want}", c.f);
     }
 }
+
+#[test]
+fn tangent_stiffness_equals_central_differences_at_random_states() {
+    let mut seed = 7u64;
+    let mut with_an_unloaded_row = 0;
+    for case in 0..24 {
+        let params = BearingParams {
+            n_b: 7 + (uniform(&mut seed) * 14.0) as usize,
+            p_n: uniform(&mut seed) * 20e-6,
+            p_irw: if case % 3 == 0 { 1e-6 } else { 0.0 },
+            n_irw: 7,
+            p_orw: if case % 4 == 0 { 1e-6 } else { 0.0 },
+            n_orw: 11,
+            ..Default::default()
+        };
+        let b = Bearing::new(params);
+        // Large axial displacement in a quarter of the cases: row 1 lifts off.
+        let z = if case % 4 == 1 { 300e-6 } else { 20e-6 * (uniform(&mut seed) - 0.5) };
+        let q = Vector3::new(20e-6 * (uniform(&mut seed) - 0.5), 15e-6 + 30e-6 * uniform(&mut seed), z);
+        let theta = 10.0 * uniform(&mut seed);
+        let balls = b.ball_contacts(&q, theta);
+        if balls.iter().filter(|c| c.row == 1).all(|c| c.load == 0.0) {
+            with_an_unloaded_row += 1;
+        }
+        let k = b.tangent_stiffness(&q, theta);
+        let h = 1e-11;
+        for m in 0..3 {
+            let mut qp = q;
+            let mut qm = q;
+            qp[m] += h;
+            qm[m] -= h;
+            let fd = (b.restoring_force(&qp, theta) - b.restoring_force(&qm, theta)) / (2.0 * h);
+            let err = (k.column(m) - fd).amax() / k.amax();
+            assert!(err <= 1e-6, "case {case}, column {m}: relative error {err:e}");
+        }
+    }
+    assert!(with_an_unloaded_row >= 3, "only {with_an_unloaded_row} states had an unloaded row");
+}
+
+#[test]
+fn static_equilibrium_converges_from_zero_everywhere() {
+    let loads = [(0.0, 200.0, 40.0), (0.0, 2000.0, 40.0), (0.0, 2000.0, 200.0), (0.0, 8000.0, 1000.0), (0.0, 2000.0, 1400.0), (0.0, 0.0, 0.0)];
+    let mut unloaded_row_seen = false;
+    for n_b in 7..=20 {
+        for p_n in [0.0, 5e-6, 10e-6, 20e-6, 40e-6] {
+            for f in loads {
+                let b = Bearing::new(BearingParams { n_b, p_n, ..Default::default() });
+                let u = load(f.0, f.1, f.2);
+                let eq = b.static_equilibrium(0.0, &u).unwrap_or_else(|e| panic!("N_b {n_b} P_n {p_n} F {f:?}: {e}"));
+                let external = b.external_force(&eq.displacement, 0.0, &u);
+                let residual = (b.restoring_force(&eq.displacement, 0.0) - external).norm();
+                let scale = u.force.norm().max(b.params().mass * b.params().g);
+                assert!(residual <= 1e-9 * scale, "N_b {n_b} P_n {p_n} F {f:?}: residual {residual:e} N");
+                let row1 = b.ball_contacts(&eq.displacement, 0.0).iter().filter(|c| c.row == 1 && c.load > 0.0).count();
+                unloaded_row_seen |= row1 == 0;
+            }
+        }
+    }
+    assert!(unloaded_row_seen, "F_z = 1400 N with clearance should unload row 1 somewhere");
+}
+
+#[test]
+fn shaft_stays_centred_in_x_by_symmetry() {
+    let params = BearingParams { sigma: 2.5e-5, ..Default::default() };
+    let mut sim = Simulation::at_equilibrium(params, load(0.0, 2000.0, 40.0), SolverSettings::default(), 0.0).unwrap();
+    // Kick the shaft in y and z so that it moves; x must not follow.
+    sim.set_inputs(load(0.0, 3000.0, 300.0), Inputs::default());
+    let mut worst: f64 = 0.0;
+    for _ in 0..200 {
+        sim.advance(5e-4).unwrap();
+        worst = worst.max(sim.state()[0].abs()).max(sim.state()[3].abs() * 1e-3);
+    }
+    assert!(sim.state()[1] > 20e-6, "the shaft should have moved in y");
+    assert!(worst <= 1e-15, "δx reached {worst:e} m");
+}
+
+/// A smooth, lightly damped run without contact loss: preloaded, moderate load.
+fn smooth_case() -> (BearingParams, Inputs) {
+    let params = BearingParams { sigma: 2.5e-6, p_n: -30e-6, ..Default::default() };
+    (params, Inputs { force: Vector3::new(100.0, 1000.0, 200.0), omega_s: 50.0 })
+}
+
+fn run_smooth(settings: SolverSettings) -> (Vector3<f64>, u64) {
+    let (params, u) = smooth_case();
+    let mut sim = Simulation::at_equilibrium(params, load(0.0, 500.0, 100.0), settings, 0.0).unwrap();
+    sim.set_inputs(u, Inputs::default());
+    for _ in 0..20 {
+        sim.advance(1e-3).unwrap();
+        let loaded = sim.bearing().contact_summary(&displacement(sim.state()), shaft_angle(sim.state())).loaded_balls;
+        assert_eq!(loaded, [11, 11], "a ball lost contact: the case would not be smooth");
+    }
+    (displacement(sim.state()), sim.stats().rhs_evaluations)
+}
+
+#[test]
+fn rk4_converges_at_fourth_order() {
+    let reference = run_smooth(SolverSettings::FixedRk4 { step: 2.5e-7 }).0;
+    let errors: Vec<f64> = [1e-5, 5e-6, 2.5e-6]
+        .iter()
+        .map(|&h| (run_smooth(SolverSettings::FixedRk4 { step: h }).0 - reference).amax())
+        .collect();
+    for w in errors.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!((3.6..4.6).contains(&order), "observed order {order:.2} from {errors:?}");
+    }
+}
+
+#[test]
+fn adaptive_error_falls_with_tolerance_in_both_regimes() {
+    for sigma in [0.0025, 2.5e-5] {
+        let run = |settings: SolverSettings| {
+            let params = BearingParams { sigma, e: 0.02, p_irw: 1e-6, n_irw: 7, ..Default::default() };
+            let mut sim = Simulation::at_equilibrium(params, load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
+            sim.set_inputs(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 }, Inputs::default());
+            for _ in 0..100 {
+                sim.advance(1e-3).unwrap();
+            }
+            (displacement(sim.state()), sim.stats().rhs_evaluations)
+        };
+        let reference = run(SolverSettings::FixedRk4 { step: if sigma > 1e-3 { 1e-6 } else { 2e-6 } }).0;
+        let scale = reference.amax();
+        let mut last = f64::INFINITY;
+        for tol in [1e-4, 1e-6, 1e-8] {
+            let (q, work) = run(SolverSettings::Adaptive { tolerance: tol, max_step: f64::INFINITY });
+            let err = (q - reference).amax() / scale;
+            assert!(err < last, "σ = {sigma}: tolerance {tol} gave error {err:e}, not below {last:e}");
+            assert!(err < 100.0 * tol, "σ = {sigma}: tolerance {tol} gave error {err:e} ({work} evaluations)");
+            last = err;
+        }
+    }
+}
+
+#[test]
+fn stiffness_and_natural_frequency_rise_with_radial_load_and_balls_and_fall_with_clearance() {
+    let f_n_y = |params: BearingParams, fy: f64| {
+        let b = Bearing::new(params);
+        // F_z = 40 N as in the paper's radial-load study (Fig. 6).
+        let q = b.static_equilibrium(0.0, &load(0.0, fy, 40.0)).unwrap().displacement;
+        (b.tangent_stiffness(&q, 0.0)[(1, 1)], natural_frequencies(&b, &q).y)
+    };
+    let increasing = |v: &[(f64, f64)]| v.windows(2).all(|w| w[1].0 > w[0].0 && w[1].1 > w[0].1);
+    let by_load: Vec<_> = [250.0, 500.0, 1000.0, 2000.0, 4000.0].iter().map(|&fy| f_n_y(BearingParams::default(), fy)).collect();
+    assert!(increasing(&by_load), "k_y against F_y: {by_load:?}");
+    let by_balls: Vec<_> = (7..=20).map(|n_b| f_n_y(BearingParams { n_b, ..Default::default() }, 2000.0)).collect();
+    assert!(increasing(&by_balls), "k_y against N_b: {by_balls:?}");
+    let mut by_clearance: Vec<_> =
+        [0.0, 5e-6, 10e-6, 20e-6, 40e-6].iter().map(|&p_n| f_n_y(BearingParams { p_n, ..Default::default() }, 2000.0)).collect();
+    by_clearance.reverse();
+    assert!(increasing(&by_clearance), "k_y against P_n (reversed): {by_clearance:?}");
+}
+
+#[test]
+fn energy_is_conserved_without_damping() {
+    let params = BearingParams { sigma: 0.0, ..Default::default() };
+    let u = load(0.0, 2000.0, 40.0);
+    let mut sim = Simulation::at_equilibrium(params, load(0.0, 1500.0, 100.0), SolverSettings::Adaptive { tolerance: 1e-10, max_step: 1e-5 }, 0.0).unwrap();
+    sim.set_inputs(u, Inputs::default());
+    let b = sim.bearing().clone();
+    let e0 = b.mechanical_energy(sim.state(), &u);
+    let mut range: f64 = 0.0;
+    let kinetic = |y: &sabb::bearing::State| 0.5 * 2.0 * (y[3] * y[3] + y[4] * y[4] + y[5] * y[5]);
+    let mut max_kinetic: f64 = 0.0;
+    for _ in 0..100 {
+        sim.advance(1e-3).unwrap();
+        range = range.max((b.mechanical_energy(sim.state(), &u) - e0).abs());
+        max_kinetic = max_kinetic.max(kinetic(sim.state()));
+        assert_eq!(shaft_angle(sim.state()), 0.0);
+    }
+    // Relative to the energy that is exchanged (the oscillation's kinetic peak) and to |E|.
+    let scale = e0.abs().max(max_kinetic);
+    assert!(max_kinetic > 1e-4 * e0.abs(), "the shaft should oscillate");
+    assert!(range <= 1e-6 * scale, "energy drift {range:e} J against {scale:e} J");
+}

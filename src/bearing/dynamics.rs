@@ -8,6 +8,9 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use super::contact::Bearing;
 use super::params::DampingLaw;
 
+/// Step of the forward difference in θ_s of the Jacobian (rad).
+const THETA_DIFFERENCE: f64 = 1e-7;
+
 /// Number of states.
 pub const N_STATES: usize = 7;
 /// The state vector (δx, δy, δz, δx', δy', δz', θ_s).
@@ -126,9 +129,9 @@ impl Bearing {
 
     /// ∂f/∂y and ∂f/∂t at (t, y) for inputs ramping as `ramp`.
     ///
-    /// Exact in the stiff terms (the tangent stiffness, the damping, unbalance);
-    /// the slow dependence of F_b and of the damping coefficients on θ_s and of
-    /// the damping coefficients on q is left out, which a W-method tolerates.
+    /// Analytic in q and q' (tangent stiffness, damping, unbalance), by a forward
+    /// difference in θ_s. Left out: the damping coefficients' own dependence on q,
+    /// σ·v·∂diag(K_t)/∂q, which is unbounded at contact onset (δ^-1/2) and small elsewhere.
     pub fn jacobian(&self, t: f64, y: &State, ramp: &InputRamp) -> (Jacobian, State) {
         let p = self.params();
         let u = ramp.at(t);
@@ -159,9 +162,15 @@ impl Bearing {
                 j[(4, m)] += w2 * dr * c;
             }
         }
-        let f_u = self.unbalance_force(&q, u.omega_s);
-        j[(3, 6)] = f_u * c * inv_m;
-        j[(4, 6)] = -f_u * s * inv_m;
+        // ∂a/∂θ_s: the balls' and the waviness' travel with θ_s, and the unbalance's
+        // direction, by a forward difference (one evaluation).
+        let a = self.evaluate(y, &u).acceleration;
+        let mut y_theta = *y;
+        y_theta[6] += THETA_DIFFERENCE;
+        let a_theta = self.evaluate(&y_theta, &u).acceleration;
+        for i in 0..3 {
+            j[(3 + i, 6)] = (a_theta[i] - a[i]) / THETA_DIFFERENCE;
+        }
         // ∂f/∂t through the input ramp.
         let df_u = 2.0 * p.mass * (p.e + r) * u.omega_s * ramp.rate.omega_s;
         let mut f_t = State::zeros();
