@@ -1,1 +1,339 @@
-fn main() {}
+//! Generates, from modelDescription/variables.toml (the single source of truth):
+//! - `$OUT_DIR/modelDescription.xml`, the FMI 2.0 model description;
+//! - `$OUT_DIR/variables.rs`, the value-reference constants and variable table;
+//! - `$OUT_DIR/variables.html`, the variable table of the documentation.
+
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
+use quick_xml::Writer;
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+struct Spec {
+    model: Model,
+    experiment: Experiment,
+    variable: Vec<Variable>,
+}
+
+#[derive(Deserialize)]
+struct Model {
+    model_name: String,
+    model_identifier: String,
+    description: String,
+    author: String,
+    version: String,
+    copyright: String,
+    license: String,
+}
+
+#[derive(Deserialize)]
+struct Experiment {
+    start_time: f64,
+    stop_time: f64,
+    tolerance: f64,
+    step_size: f64,
+}
+
+#[derive(Deserialize)]
+struct Variable {
+    name: String,
+    #[serde(rename = "type")]
+    kind: String,
+    causality: String,
+    variability: Option<String>,
+    unit: Option<String>,
+    display_unit: Option<String>,
+    start: Option<toml::Value>,
+    min: Option<toml::Value>,
+    max: Option<toml::Value>,
+    description: String,
+}
+
+impl Variable {
+    fn variability(&self) -> &str {
+        match (&self.variability, self.causality.as_str(), self.kind.as_str()) {
+            (Some(v), _, _) => v,
+            (None, "parameter", _) => "fixed",
+            (None, _, "Integer") => "discrete",
+            (None, _, _) => "continuous",
+        }
+    }
+}
+
+/// (unit, base-unit exponents, display units (name, factor)).
+const UNITS: &[(&str, &[(&str, &str)], &[(&str, &str)])] = &[
+    ("m", &[("m", "1")], &[("mm", "1000"), ("um", "1000000")]),
+    ("m/s", &[("m", "1"), ("s", "-1")], &[("mm/s", "1000")]),
+    ("m/s2", &[("m", "1"), ("s", "-2")], &[]),
+    ("N", &[("kg", "1"), ("m", "1"), ("s", "-2")], &[("kN", "0.001")]),
+    ("N/m", &[("kg", "1"), ("s", "-2")], &[("N/um", "1e-6")]),
+    // kg·m^-0.5·s^-2 has no integer base-unit exponents.
+    ("N/m1.5", &[], &[]),
+    ("kg", &[("kg", "1")], &[]),
+    ("s", &[("s", "1")], &[("ms", "1000")]),
+    ("rad", &[("rad", "1")], &[("deg", "57.29577951308232")]),
+    ("rad/s", &[("rad", "1"), ("s", "-1")], &[("rpm", "9.549296585513721")]),
+];
+
+const LOG_CATEGORIES: &[(&str, &str)] = &[
+    ("logEvents", "Life-cycle events: instantiation, initialization, equilibrium, reset"),
+    ("logStatusWarning", "Calls that return fmi2Warning"),
+    ("logStatusDiscard", "Calls that return fmi2Discard"),
+    ("logStatusError", "Calls that return fmi2Error"),
+    ("logStatusFatal", "Calls that return fmi2Fatal"),
+    ("logAll", "Everything"),
+];
+
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(f) => format!("{f:?}"),
+        toml::Value::Integer(i) => i.to_string(),
+        other => panic!("unsupported value {other}"),
+    }
+}
+
+fn float_literal(v: &Option<toml::Value>) -> String {
+    match v {
+        None => "None".into(),
+        Some(toml::Value::Float(f)) => format!("Some({f:?}_f64)"),
+        Some(toml::Value::Integer(i)) => format!("Some({i}.0_f64)"),
+        Some(other) => panic!("unsupported value {other}"),
+    }
+}
+
+fn const_name(name: &str) -> String {
+    name.to_uppercase()
+}
+
+/// FNV-1a, 128 bits, as a GUID: it changes whenever the interface does.
+fn guid(text: &str) -> String {
+    let mut h: u128 = 0x6c62272e07bb014262b821756295c58d;
+    for b in text.bytes() {
+        h ^= b as u128;
+        h = h.wrapping_mul(0x0000000001000000000000000000013B);
+    }
+    let x = format!("{h:032x}");
+    format!("{{{}-{}-{}-{}-{}}}", &x[0..8], &x[8..12], &x[12..16], &x[16..20], &x[20..32])
+}
+
+fn xml(spec: &Spec, guid: &str) -> String {
+    let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
+    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).unwrap();
+    let m = &spec.model;
+    let root = BytesStart::new("fmiModelDescription").with_attributes([
+        ("fmiVersion", "2.0"),
+        ("modelName", m.model_name.as_str()),
+        ("guid", guid),
+        ("description", m.description.as_str()),
+        ("author", m.author.as_str()),
+        ("version", m.version.as_str()),
+        ("copyright", m.copyright.as_str()),
+        ("license", m.license.as_str()),
+        ("generationTool", "sabb build.rs from modelDescription/variables.toml"),
+        ("variableNamingConvention", "flat"),
+        ("numberOfEventIndicators", "0"),
+    ]);
+    w.write_event(Event::Start(root)).unwrap();
+    w.write_event(Event::Empty(BytesStart::new("CoSimulation").with_attributes([
+        ("modelIdentifier", m.model_identifier.as_str()),
+        ("needsExecutionTool", "false"),
+        ("canHandleVariableCommunicationStepSize", "true"),
+        ("canInterpolateInputs", "true"),
+        ("maxOutputDerivativeOrder", "1"),
+        ("canRunAsynchronuously", "false"),
+        ("canBeInstantiatedOnlyOncePerProcess", "false"),
+        ("canNotUseMemoryManagementFunctions", "true"),
+        ("canGetAndSetFMUstate", "true"),
+        ("canSerializeFMUstate", "true"),
+        ("providesDirectionalDerivative", "false"),
+    ])))
+    .unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("UnitDefinitions"))).unwrap();
+    for (name, base, display) in UNITS {
+        w.write_event(Event::Start(BytesStart::new("Unit").with_attributes([("name", *name)]))).unwrap();
+        if !base.is_empty() {
+            w.write_event(Event::Empty(BytesStart::new("BaseUnit").with_attributes(base.iter().copied())))
+                .unwrap();
+        }
+        for (d, factor) in display.iter() {
+            w.write_event(Event::Empty(
+                BytesStart::new("DisplayUnit").with_attributes([("name", *d), ("factor", *factor)]),
+            ))
+            .unwrap();
+        }
+        w.write_event(Event::End(BytesEnd::new("Unit"))).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("UnitDefinitions"))).unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("LogCategories"))).unwrap();
+    for (name, description) in LOG_CATEGORIES {
+        w.write_event(Event::Empty(
+            BytesStart::new("Category").with_attributes([("name", *name), ("description", *description)]),
+        ))
+        .unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("LogCategories"))).unwrap();
+
+    let e = &spec.experiment;
+    let (t0, t1, tol, h) = (
+        format!("{:?}", e.start_time),
+        format!("{:?}", e.stop_time),
+        format!("{:?}", e.tolerance),
+        format!("{:?}", e.step_size),
+    );
+    w.write_event(Event::Empty(BytesStart::new("DefaultExperiment").with_attributes([
+        ("startTime", t0.as_str()),
+        ("stopTime", t1.as_str()),
+        ("tolerance", tol.as_str()),
+        ("stepSize", h.as_str()),
+    ])))
+    .unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("ModelVariables"))).unwrap();
+    for (vr, v) in spec.variable.iter().enumerate() {
+        let vr_text = vr.to_string();
+        let mut sv = BytesStart::new("ScalarVariable").with_attributes([
+            ("name", v.name.as_str()),
+            ("valueReference", vr_text.as_str()),
+            ("description", v.description.as_str()),
+            ("causality", v.causality.as_str()),
+            ("variability", v.variability()),
+        ]);
+        if v.causality == "parameter" {
+            sv.push_attribute(("initial", "exact"));
+        }
+        w.write_event(Event::Start(sv)).unwrap();
+        let mut ty = BytesStart::new(v.kind.as_str());
+        if let Some(s) = &v.start {
+            ty.push_attribute(("start", value_text(s).as_str()));
+        }
+        if let Some(u) = &v.unit {
+            ty.push_attribute(("unit", u.as_str()));
+        }
+        if let Some(d) = &v.display_unit {
+            ty.push_attribute(("displayUnit", d.as_str()));
+        }
+        if let Some(x) = &v.min {
+            ty.push_attribute(("min", value_text(x).as_str()));
+        }
+        if let Some(x) = &v.max {
+            ty.push_attribute(("max", value_text(x).as_str()));
+        }
+        w.write_event(Event::Empty(ty)).unwrap();
+        w.write_event(Event::End(BytesEnd::new("ScalarVariable"))).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("ModelVariables"))).unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("ModelStructure"))).unwrap();
+    for section in ["Outputs", "InitialUnknowns"] {
+        w.write_event(Event::Start(BytesStart::new(section))).unwrap();
+        for (i, v) in spec.variable.iter().enumerate() {
+            if v.causality == "output" {
+                let index = (i + 1).to_string();
+                w.write_event(Event::Empty(BytesStart::new("Unknown").with_attributes([("index", index.as_str())])))
+                    .unwrap();
+            }
+        }
+        w.write_event(Event::End(BytesEnd::new(section))).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("ModelStructure"))).unwrap();
+    w.write_event(Event::End(BytesEnd::new("fmiModelDescription"))).unwrap();
+    let mut text = String::from_utf8(w.into_inner()).unwrap();
+    text.push('\n');
+    text
+}
+
+fn rust(spec: &Spec, guid: &str) -> String {
+    let mut out = String::new();
+    writeln!(out, "// Generated by build.rs from modelDescription/variables.toml. Do not edit.").unwrap();
+    writeln!(out, "pub const GUID: &str = {guid:?};").unwrap();
+    writeln!(out, "pub const MODEL_IDENTIFIER: &str = {:?};", spec.model.model_identifier).unwrap();
+    writeln!(out, "pub const DEFAULT_STEP_SIZE: f64 = {:?};", spec.experiment.step_size).unwrap();
+    writeln!(out, "pub const DEFAULT_STOP_TIME: f64 = {:?};", spec.experiment.stop_time).unwrap();
+    writeln!(out, "/// Value references, one per variable.").unwrap();
+    writeln!(out, "pub mod vr {{").unwrap();
+    for (vr, v) in spec.variable.iter().enumerate() {
+        writeln!(out, "    /// {}", v.description).unwrap();
+        writeln!(out, "    pub const {}: u32 = {vr};", const_name(&v.name)).unwrap();
+    }
+    writeln!(out, "}}").unwrap();
+    writeln!(out, "/// Every variable, indexed by value reference.").unwrap();
+    writeln!(out, "pub const VARIABLES: &[VariableInfo] = &[").unwrap();
+    for (vr, v) in spec.variable.iter().enumerate() {
+        let kind = match v.kind.as_str() {
+            "Real" => "Kind::Real",
+            "Integer" => "Kind::Integer",
+            other => panic!("unsupported type {other}"),
+        };
+        let causality = match v.causality.as_str() {
+            "input" => "Causality::Input",
+            "output" => "Causality::Output",
+            "parameter" => "Causality::Parameter",
+            other => panic!("unsupported causality {other}"),
+        };
+        writeln!(
+            out,
+            "    VariableInfo {{ name: {:?}, vr: {vr}, kind: {kind}, causality: {causality}, variability: {:?}, unit: {:?}, start: {}, min: {}, max: {} }},",
+            v.name,
+            v.variability(),
+            v.unit.clone().unwrap_or_default(),
+            float_literal(&v.start),
+            float_literal(&v.min),
+            float_literal(&v.max),
+        )
+        .unwrap();
+    }
+    writeln!(out, "];").unwrap();
+    out
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn html(spec: &Spec) -> String {
+    let mut out = String::from(
+        "<table>\n<tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>range</th><th>description</th></tr>\n",
+    );
+    for (vr, v) in spec.variable.iter().enumerate() {
+        let range = match (&v.min, &v.max) {
+            (Some(a), Some(b)) => format!("[{}, {}]", value_text(a), value_text(b)),
+            _ => String::new(),
+        };
+        writeln!(
+            out,
+            "<tr><td><code>{}</code></td><td>{vr}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{range}</td><td>{}</td></tr>",
+            v.name,
+            v.causality,
+            v.kind,
+            v.unit.clone().unwrap_or_default(),
+            v.start.as_ref().map(value_text).unwrap_or_default(),
+            html_escape(&v.description)
+        )
+        .unwrap();
+    }
+    out.push_str("</table>\n");
+    out
+}
+
+fn main() {
+    let source = "modelDescription/variables.toml";
+    println!("cargo:rerun-if-changed={source}");
+    println!("cargo:rerun-if-changed=build.rs");
+    let text = std::fs::read_to_string(source).expect("read modelDescription/variables.toml");
+    let spec: Spec = toml::from_str(&text).expect("parse modelDescription/variables.toml");
+    let mut seen = HashSet::new();
+    for v in &spec.variable {
+        assert!(seen.insert(const_name(&v.name)), "two variables map to the constant {}", const_name(&v.name));
+    }
+    let guid = guid(&text);
+    let out = std::env::var("OUT_DIR").unwrap();
+    let out = Path::new(&out);
+    std::fs::write(out.join("modelDescription.xml"), xml(&spec, &guid)).unwrap();
+    std::fs::write(out.join("variables.rs"), rust(&spec, &guid)).unwrap();
+    std::fs::write(out.join("variables.html"), html(&spec)).unwrap();
+}

@@ -135,6 +135,12 @@ impl Simulation {
         Ok(Self { bearing, now })
     }
 
+    /// Rebuilds a simulation from its parameters and a snapshot of its time-varying part.
+    pub fn from_snapshot(params: BearingParams, snapshot: Snapshot) -> Result<Self, SimulationError> {
+        params.validate()?;
+        Ok(Self { bearing: Bearing::new(params), now: snapshot })
+    }
+
     pub fn bearing(&self) -> &Bearing {
         &self.bearing
     }

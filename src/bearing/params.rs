@@ -1,6 +1,5 @@
 //! Bearing parameters (MODEL.md §3, the paper's Table 2 for BRF30) and their validation.
 
-use std::f64::consts::FRAC_PI_2;
 use std::fmt;
 
 /// Largest number of balls per row the model accepts.
@@ -158,21 +157,36 @@ impl BearingParams {
     /// Rejects every impossible value, naming the field, the value and the allowed range.
     pub fn validate(&self) -> Result<(), BearingError> {
         let p = self;
-        check(p.d_b > 0.0 && p.d_b <= 1.0, "D_b", p.d_b, "in (0, 1] m")?;
-        check(p.f_ir > 0.5 && p.f_ir <= 10.0, "f_ir", p.f_ir, "in (0.5, 10]")?;
-        check(p.f_or > 0.5 && p.f_or <= 100.0, "f_or", p.f_or, "in (0.5, 100]")?;
-        check(p.alpha_0 > 0.0 && p.alpha_0 < FRAC_PI_2, "alpha_0", p.alpha_0, "in (0, pi/2) rad")?;
+        check((1e-6..=1.0).contains(&p.d_b), "D_b", p.d_b, "in [1e-6, 1] m")?;
+        check((0.501..=10.0).contains(&p.f_ir), "f_ir", p.f_ir, "in [0.501, 10]")?;
+        check((0.501..=100.0).contains(&p.f_or), "f_or", p.f_or, "in [0.501, 100]")?;
+        check((1e-6..=1.57).contains(&p.alpha_0), "alpha_0", p.alpha_0, "in [1e-6, 1.57] rad")?;
         let n_b = p.n_b as f64;
         check((1..=MAX_BALLS_PER_ROW).contains(&p.n_b), "N_b", n_b, "an integer in [1, 256]")?;
-        check(p.mass > 0.0 && p.mass <= 1e6, "M", p.mass, "in (0, 1e6] kg")?;
-        check(p.k_contact > 0.0 && p.k_contact <= 1e15, "K", p.k_contact, "in (0, 1e15] N/m^1.5")?;
-        check(p.sigma >= 0.0 && p.sigma <= 1.0, "sigma", p.sigma, "in [0, 1] s")?;
-        check(p.e >= 0.0 && p.e <= 1.0, "e", p.e, "in [0, 1] m")?;
-        check(p.g.abs() <= 1000.0, "g", p.g, "in [-1000, 1000] m/s2")?;
+        check((1e-6..=1e6).contains(&p.mass), "M", p.mass, "in [1e-6, 1e6] kg")?;
+        check((1.0..=1e15).contains(&p.k_contact), "K", p.k_contact, "in [1, 1e15] N/m^1.5")?;
+        check((0.0..=1.0).contains(&p.sigma), "sigma", p.sigma, "in [0, 1] s")?;
+        check((0.0..=1.0).contains(&p.e), "e", p.e, "in [0, 1] m")?;
+        check((-1000.0..=1000.0).contains(&p.g), "g", p.g, "in [-1000, 1000] m/s2")?;
         let a = p.centre_distance();
-        check(p.p_n.abs() <= 0.2 * a, "P_n", p.p_n, "finite with |P_n| <= 0.2*A (A = (f_ir + f_or - 1)*D_b)")?;
-        check(p.p_irw >= 0.0 && p.p_irw <= 0.05 * a, "P_irw", p.p_irw, "in [0, 0.05*A] m")?;
-        check(p.p_orw >= 0.0 && p.p_orw <= 0.05 * a, "P_orw", p.p_orw, "in [0, 0.05*A] m")?;
+        check(
+            p.p_n.abs() <= 0.02 && p.p_n.abs() <= 0.2 * a,
+            "P_n",
+            p.p_n,
+            "in [-0.02, 0.02] m with |P_n| <= 0.2*A, A = (f_ir + f_or - 1)*D_b",
+        )?;
+        check(
+            (0.0..=0.005).contains(&p.p_irw) && p.p_irw <= 0.05 * a,
+            "P_irw",
+            p.p_irw,
+            "in [0, 0.005] m and at most 0.05*A",
+        )?;
+        check(
+            (0.0..=0.005).contains(&p.p_orw) && p.p_orw <= 0.05 * a,
+            "P_orw",
+            p.p_orw,
+            "in [0, 0.005] m and at most 0.05*A",
+        )?;
         check(p.n_irw <= MAX_LOBES, "N_irw", p.n_irw as f64, "an integer in [0, 1000]")?;
         check(p.n_orw <= MAX_LOBES, "N_orw", p.n_orw as f64, "an integer in [0, 1000]")?;
         for (name, value) in [
@@ -181,7 +195,7 @@ impl BearingParams {
             ("psi_0", p.psi_0),
             ("theta0_s", p.theta0_s),
         ] {
-            check(value.abs() <= 1e6, name, value, "finite with |value| <= 1e6 rad")?;
+            check((-1e6..=1e6).contains(&value), name, value, "in [-1e6, 1e6] rad")?;
         }
         Ok(())
     }
@@ -190,6 +204,7 @@ impl BearingParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_2;
 
     #[test]
     fn table_2_defaults_are_valid() {
@@ -204,6 +219,7 @@ mod tests {
             ("D_b", Box::new(|p| p.d_b = 0.0)),
             ("D_b", Box::new(|p| p.d_b = f64::NAN)),
             ("f_ir", Box::new(|p| p.f_ir = 0.5)),
+            ("alpha_0", Box::new(|p| p.alpha_0 = 0.0)),
             ("f_or", Box::new(|p| p.f_or = f64::INFINITY)),
             ("alpha_0", Box::new(|p| p.alpha_0 = FRAC_PI_2)),
             ("N_b", Box::new(|p| p.n_b = 0)),

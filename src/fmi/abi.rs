@@ -1,0 +1,702 @@
+//! The exported FMI 2.0 functions. Each one: finds its instance (null and
+//! foreign pointers refused), turns raw pointers into slices (null with n > 0
+//! refused), calls the safe [`Instance`], and catches any panic so that none
+//! crosses the boundary. Signatures are checked at compile time against the
+//! official typedefs of `fmi-sys`.
+
+#![allow(non_snake_case)]
+#![allow(non_upper_case_globals)]
+#![allow(clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_void, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use fmi_sys::fmi2::*;
+
+use super::instance::{Instance, Logger, Status, StatusKind, mask};
+use super::state::FmuState;
+use super::variables::GUID;
+
+/// Marks a live component; cleared when it is freed.
+const MAGIC: u64 = 0x5341_4242_2046_4d55;
+
+/// What an `fmi2Component` points to.
+struct Component {
+    magic: u64,
+    instance: Instance,
+    /// The FMU states handed out by this instance, the only ones it accepts back.
+    states: Vec<*mut FmuState>,
+}
+
+fn to_c(status: Status) -> fmi2Status {
+    match status {
+        Status::Ok => fmi2Status_fmi2OK,
+        Status::Warning => fmi2Status_fmi2Warning,
+        Status::Discard => fmi2Status_fmi2Discard,
+        Status::Error => fmi2Status_fmi2Error,
+        Status::Fatal => fmi2Status_fmi2Fatal,
+    }
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// The component behind `c`, if `c` is one of ours and alive.
+unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
+    let p = c as *mut Component;
+    if p.is_null() || (p as usize) % std::mem::align_of::<Component>() != 0 {
+        return None;
+    }
+    let component = unsafe { &mut *p };
+    (component.magic == MAGIC).then_some(component)
+}
+
+/// Runs `body` on the instance behind `c`, turning a panic into fmi2Error.
+unsafe fn with<F>(c: fmi2Component, function: &str, body: F) -> fmi2Status
+where
+    F: FnOnce(&mut Component) -> Status,
+{
+    let Some(component) = (unsafe { component(c) }) else {
+        return fmi2Status_fmi2Error;
+    };
+    match catch_unwind(AssertUnwindSafe(|| body(&mut *component))) {
+        Ok(status) => to_c(status),
+        Err(payload) => {
+            let message = format!(
+                "internal error ({}); the instance is now in the error state: fmi2Reset or fmi2SetFMUstate recovers it",
+                panic_message(payload.as_ref())
+            );
+            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.fail(function, &message)));
+            fmi2Status_fmi2Error
+        }
+    }
+}
+
+/// `n` elements at `p`; `None` if `p` is null while `n > 0`.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        None
+    } else {
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        None
+    } else {
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+fn null_argument(instance: &mut Instance, function: &str, argument: &str, n: usize) -> Status {
+    instance.fail(function, &format!("{argument} is NULL with n = {n}; it must point to n elements"))
+}
+
+fn status_kind(kind: fmi2StatusKind) -> Option<StatusKind> {
+    match kind {
+        fmi2StatusKind_fmi2DoStepStatus => Some(StatusKind::DoStepStatus),
+        fmi2StatusKind_fmi2PendingStatus => Some(StatusKind::PendingStatus),
+        fmi2StatusKind_fmi2LastSuccessfulTime => Some(StatusKind::LastSuccessfulTime),
+        fmi2StatusKind_fmi2Terminated => Some(StatusKind::Terminated),
+        _ => None,
+    }
+}
+
+// ------------------------------------------------------------------ common
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    fmi2TypesPlatform.as_ptr() as *const c_char
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    fmi2Version.as_ptr() as *const c_char
+}
+
+/// A logger that forwards to the master's callback, with the message as a
+/// printf format that has no conversions left in it.
+fn make_logger(functions: &fmi2CallbackFunctions, name: &str) -> Option<Logger> {
+    let logger = functions.logger?;
+    let environment = functions.componentEnvironment as usize;
+    let name = CString::new(name.replace('\0', "")).ok()?;
+    Some(Box::new(move |status: Status, category: &str, message: &str| {
+        let category = CString::new(category).unwrap_or_default();
+        let message = CString::new(message.replace('\0', "").replace('%', "%%")).unwrap_or_default();
+        unsafe {
+            logger(environment as *mut c_void, name.as_ptr(), to_c(status), category.as_ptr(), message.as_ptr());
+        }
+    }))
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    _fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() {
+            return std::ptr::null_mut();
+        }
+        let functions = unsafe { &*functions };
+        let name = if instanceName.is_null() {
+            None
+        } else {
+            Some(unsafe { CStr::from_ptr(instanceName) }.to_string_lossy().into_owned())
+        };
+        let Some(logger) = make_logger(functions, name.as_deref().unwrap_or("sabb")) else {
+            return std::ptr::null_mut();
+        };
+        let refuse = |message: &str| {
+            logger(Status::Error, "logStatusError", &format!("fmi2Instantiate: {message}"));
+            std::ptr::null_mut()
+        };
+        let Some(name) = name else {
+            return refuse("instanceName is NULL");
+        };
+        if name.is_empty() {
+            return refuse("instanceName is empty");
+        }
+        if fmuType != fmi2Type_fmi2CoSimulation {
+            return refuse("fmuType is not fmi2CoSimulation: this FMU implements co-simulation only");
+        }
+        if fmuGUID.is_null() {
+            return refuse(&format!("fmuGUID is NULL; this FMU's GUID is {GUID}"));
+        }
+        let guid = unsafe { CStr::from_ptr(fmuGUID) }.to_string_lossy();
+        if guid != GUID {
+            return refuse(&format!("fmuGUID {guid} does not match this FMU's GUID {GUID}"));
+        }
+        let instance = Instance::new(&name, logger, loggingOn != 0);
+        Box::into_raw(Box::new(Component { magic: MAGIC, instance, states: Vec::new() })) as fmi2Component
+    }));
+    result.unwrap_or(std::ptr::null_mut())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        if unsafe { component(c) }.is_none() {
+            return;
+        }
+        let mut component = unsafe { Box::from_raw(c as *mut Component) };
+        component.magic = 0;
+        for state in component.states.drain(..) {
+            drop(unsafe { Box::from_raw(state) });
+        }
+    }));
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SetDebugLogging", |k| {
+            let Some(pointers) = slice(categories, nCategories) else {
+                return null_argument(&mut k.instance, "fmi2SetDebugLogging", "categories", nCategories);
+            };
+            let mut names = Vec::with_capacity(pointers.len());
+            for &p in pointers {
+                if p.is_null() {
+                    return k.instance.fail("fmi2SetDebugLogging", "a category name is NULL");
+                }
+                match CStr::from_ptr(p).to_str() {
+                    Ok(s) => names.push(s),
+                    Err(_) => return k.instance.fail("fmi2SetDebugLogging", "a category name is not UTF-8"),
+                }
+            }
+            k.instance.set_debug_logging(loggingOn != 0, &names)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SetupExperiment", |k| {
+            k.instance.setup_experiment(
+                (toleranceDefined != 0).then_some(tolerance),
+                startTime,
+                (stopTimeDefined != 0).then_some(stopTime),
+            )
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2EnterInitializationMode", |k| k.instance.enter_initialization_mode()) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2ExitInitializationMode", |k| k.instance.exit_initialization_mode()) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2Terminate", |k| k.instance.terminate()) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2Reset", |k| k.instance.reset()) }
+}
+
+// ----------------------------------------------------------- get and set
+
+macro_rules! getter {
+    ($fname:ident, $t:ty, $method:ident) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $fname(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *mut $t,
+        ) -> fmi2Status {
+            unsafe {
+                with(c, stringify!($fname), |k| {
+                    let (Some(vrs), Some(values)) = (slice(vr, nvr), slice_mut(value, nvr)) else {
+                        return null_argument(&mut k.instance, stringify!($fname), "vr or value", nvr);
+                    };
+                    k.instance.$method(vrs, values)
+                })
+            }
+        }
+    };
+}
+
+macro_rules! setter {
+    ($fname:ident, $t:ty, $method:ident) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $fname(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *const $t,
+        ) -> fmi2Status {
+            unsafe {
+                with(c, stringify!($fname), |k| {
+                    let (Some(vrs), Some(values)) = (slice(vr, nvr), slice(value, nvr)) else {
+                        return null_argument(&mut k.instance, stringify!($fname), "vr or value", nvr);
+                    };
+                    k.instance.$method(vrs, values)
+                })
+            }
+        }
+    };
+}
+
+macro_rules! no_variables_of_type {
+    ($fname:ident, $t:ty, $mask:expr, $kind:literal) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $fname(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: $t,
+        ) -> fmi2Status {
+            unsafe {
+                with(c, stringify!($fname), |k| {
+                    if slice(vr, nvr).is_none() || (nvr > 0 && value.is_null()) {
+                        return null_argument(&mut k.instance, stringify!($fname), "vr or value", nvr);
+                    }
+                    let vrs = slice(vr, nvr).unwrap_or(&[]);
+                    k.instance.get_or_set_other(stringify!($fname), $mask, $kind, vrs)
+                })
+            }
+        }
+    };
+}
+
+getter!(fmi2GetReal, fmi2Real, get_real);
+getter!(fmi2GetInteger, fmi2Integer, get_integer);
+setter!(fmi2SetReal, fmi2Real, set_real);
+setter!(fmi2SetInteger, fmi2Integer, set_integer);
+no_variables_of_type!(fmi2GetBoolean, *mut fmi2Boolean, mask::GET, "Boolean");
+no_variables_of_type!(fmi2SetBoolean, *const fmi2Boolean, mask::SET_OTHER, "Boolean");
+no_variables_of_type!(fmi2GetString, *mut fmi2String, mask::GET, "String");
+no_variables_of_type!(fmi2SetString, *const fmi2String, mask::SET_OTHER, "String");
+
+// -------------------------------------------------------------- FMU state
+
+/// The state behind `s`, if this component handed it out.
+fn owned(k: &Component, s: fmi2FMUstate) -> Option<*mut FmuState> {
+    let p = s as *mut FmuState;
+    k.states.contains(&p).then_some(p)
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetFMUstate", |k| {
+            if FMUstate.is_null() {
+                return k.instance.fail("fmi2GetFMUstate", "FMUstate is NULL");
+            }
+            let existing = *FMUstate;
+            if !existing.is_null() && owned(k, existing).is_none() {
+                return k.instance.fail("fmi2GetFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
+            }
+            let state = match k.instance.get_fmu_state() {
+                Ok(state) => state,
+                Err(status) => return status,
+            };
+            if existing.is_null() {
+                let p = Box::into_raw(Box::new(state));
+                k.states.push(p);
+                *FMUstate = p as fmi2FMUstate;
+            } else {
+                *(existing as *mut FmuState) = state;
+            }
+            Status::Ok
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SetFMUstate", |k| match owned(k, FMUstate) {
+            Some(p) => k.instance.set_fmu_state(&*p),
+            None => k.instance.fail("fmi2SetFMUstate", "FMUstate is not an FMU state of this instance"),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2FreeFMUstate", |k| {
+            if FMUstate.is_null() {
+                return k.instance.fail("fmi2FreeFMUstate", "FMUstate is NULL");
+            }
+            if (*FMUstate).is_null() {
+                return Status::Ok;
+            }
+            let Some(p) = owned(k, *FMUstate) else {
+                return k.instance.fail("fmi2FreeFMUstate", "*FMUstate is not an FMU state of this instance");
+            };
+            k.states.retain(|&q| q != p);
+            drop(Box::from_raw(p));
+            *FMUstate = std::ptr::null_mut();
+            Status::Ok
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SerializedFMUstateSize", |k| {
+            let Some(p) = owned(k, FMUstate) else {
+                return k.instance.fail("fmi2SerializedFMUstateSize", "FMUstate is not an FMU state of this instance");
+            };
+            if size.is_null() {
+                return k.instance.fail("fmi2SerializedFMUstateSize", "size is NULL");
+            }
+            let status = k.instance.serialize_check("fmi2SerializedFMUstateSize");
+            if status == Status::Ok {
+                *size = (*p).serialize().len();
+            }
+            status
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SerializeFMUstate", |k| {
+            let Some(p) = owned(k, FMUstate) else {
+                return k.instance.fail("fmi2SerializeFMUstate", "FMUstate is not an FMU state of this instance");
+            };
+            let status = k.instance.serialize_check("fmi2SerializeFMUstate");
+            if status != Status::Ok {
+                return status;
+            }
+            let bytes = (*p).serialize();
+            if size < bytes.len() {
+                return k.instance.fail(
+                    "fmi2SerializeFMUstate",
+                    &format!("size = {size} is too small: the serialized state needs {} bytes", bytes.len()),
+                );
+            }
+            let Some(out) = slice_mut(serializedState as *mut u8, bytes.len()) else {
+                return null_argument(&mut k.instance, "fmi2SerializeFMUstate", "serializedState", size);
+            };
+            out.copy_from_slice(&bytes);
+            Status::Ok
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2DeSerializeFMUstate", |k| {
+            if FMUstate.is_null() {
+                return k.instance.fail("fmi2DeSerializeFMUstate", "FMUstate is NULL");
+            }
+            let existing = *FMUstate;
+            if !existing.is_null() && owned(k, existing).is_none() {
+                return k.instance.fail("fmi2DeSerializeFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
+            }
+            let Some(bytes) = slice(serializedState as *const u8, size) else {
+                return null_argument(&mut k.instance, "fmi2DeSerializeFMUstate", "serializedState", size);
+            };
+            let state = match k.instance.deserialize(bytes) {
+                Ok(state) => state,
+                Err(status) => return status,
+            };
+            if existing.is_null() {
+                let p = Box::into_raw(Box::new(state));
+                k.states.push(p);
+                *FMUstate = p as fmi2FMUstate;
+            } else {
+                *(existing as *mut FmuState) = state;
+            }
+            Status::Ok
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _vUnknown_ref: *const fmi2ValueReference,
+    _nUnknown: usize,
+    _vKnown_ref: *const fmi2ValueReference,
+    _nKnown: usize,
+    _dvKnown: *const fmi2Real,
+    _dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetDirectionalDerivative", |k| {
+            k.instance.fail("fmi2GetDirectionalDerivative", "not provided (providesDirectionalDerivative = false)")
+        })
+    }
+}
+
+// ------------------------------------------------------------ co-simulation
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SetRealInputDerivatives", |k| {
+            let (Some(vrs), Some(orders), Some(values)) = (slice(vr, nvr), slice(order, nvr), slice(value, nvr)) else {
+                return null_argument(&mut k.instance, "fmi2SetRealInputDerivatives", "vr, order or value", nvr);
+            };
+            k.instance.set_real_input_derivatives(vrs, orders, values)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetRealOutputDerivatives", |k| {
+            let (Some(vrs), Some(orders), Some(values)) = (slice(vr, nvr), slice(order, nvr), slice_mut(value, nvr)) else {
+                return null_argument(&mut k.instance, "fmi2GetRealOutputDerivatives", "vr, order or value", nvr);
+            };
+            k.instance.get_real_output_derivatives(vrs, orders, values)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    unsafe { with(c, "fmi2DoStep", |k| k.instance.do_step(currentCommunicationPoint, communicationStepSize)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2CancelStep", |k| k.instance.cancel_step()) }
+}
+
+fn unknown_kind(k: &mut Component, function: &str, kind: fmi2StatusKind) -> Status {
+    k.instance.fail(function, &format!("unknown status kind {kind}"))
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetStatus", |k| {
+            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetStatus", s) };
+            if value.is_null() {
+                return k.instance.fail("fmi2GetStatus", "value is NULL");
+            }
+            let (status, v) = k.instance.get_status(kind);
+            if status == Status::Ok {
+                *value = to_c(v);
+            }
+            status
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetRealStatus", |k| {
+            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetRealStatus", s) };
+            if value.is_null() {
+                return k.instance.fail("fmi2GetRealStatus", "value is NULL");
+            }
+            let (status, v) = k.instance.get_real_status(kind);
+            if status == Status::Ok {
+                *value = v;
+            }
+            status
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetIntegerStatus", |k| {
+            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetIntegerStatus", s) };
+            if value.is_null() {
+                return k.instance.fail("fmi2GetIntegerStatus", "value is NULL");
+            }
+            k.instance.get_unavailable_status("fmi2GetIntegerStatus", kind)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetBooleanStatus", |k| {
+            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetBooleanStatus", s) };
+            if value.is_null() {
+                return k.instance.fail("fmi2GetBooleanStatus", "value is NULL");
+            }
+            let (status, v) = k.instance.get_boolean_status(kind);
+            if status == Status::Ok {
+                *value = v as fmi2Boolean;
+            }
+            status
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2GetStringStatus", |k| {
+            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetStringStatus", s) };
+            if value.is_null() {
+                return k.instance.fail("fmi2GetStringStatus", "value is NULL");
+            }
+            k.instance.get_unavailable_status("fmi2GetStringStatus", kind)
+        })
+    }
+}
+
+/// Test-only: makes the next fmi2DoStep of `c` panic inside the model.
+#[cfg(feature = "panic-injection")]
+#[no_mangle]
+pub unsafe extern "C" fn sabb_inject_panic(c: fmi2Component) -> fmi2Status {
+    unsafe {
+        with(c, "sabb_inject_panic", |k| {
+            k.instance.panic_in_next_step = true;
+            Status::Ok
+        })
+    }
+}
+
+// Every exported function has exactly the signature of the standard's typedef.
+macro_rules! check_signatures {
+    ($($f:ident: $t:ty),* $(,)?) => { $(const _: $t = Some($f as _);)* };
+}
+
+check_signatures! {
+    fmi2GetTypesPlatform: fmi2GetTypesPlatformTYPE,
+    fmi2GetVersion: fmi2GetVersionTYPE,
+    fmi2SetDebugLogging: fmi2SetDebugLoggingTYPE,
+    fmi2Instantiate: fmi2InstantiateTYPE,
+    fmi2FreeInstance: fmi2FreeInstanceTYPE,
+    fmi2SetupExperiment: fmi2SetupExperimentTYPE,
+    fmi2EnterInitializationMode: fmi2EnterInitializationModeTYPE,
+    fmi2ExitInitializationMode: fmi2ExitInitializationModeTYPE,
+    fmi2Terminate: fmi2TerminateTYPE,
+    fmi2Reset: fmi2ResetTYPE,
+    fmi2GetReal: fmi2GetRealTYPE,
+    fmi2GetInteger: fmi2GetIntegerTYPE,
+    fmi2GetBoolean: fmi2GetBooleanTYPE,
+    fmi2GetString: fmi2GetStringTYPE,
+    fmi2SetReal: fmi2SetRealTYPE,
+    fmi2SetInteger: fmi2SetIntegerTYPE,
+    fmi2SetBoolean: fmi2SetBooleanTYPE,
+    fmi2SetString: fmi2SetStringTYPE,
+    fmi2GetFMUstate: fmi2GetFMUstateTYPE,
+    fmi2SetFMUstate: fmi2SetFMUstateTYPE,
+    fmi2FreeFMUstate: fmi2FreeFMUstateTYPE,
+    fmi2SerializedFMUstateSize: fmi2SerializedFMUstateSizeTYPE,
+    fmi2SerializeFMUstate: fmi2SerializeFMUstateTYPE,
+    fmi2DeSerializeFMUstate: fmi2DeSerializeFMUstateTYPE,
+    fmi2GetDirectionalDerivative: fmi2GetDirectionalDerivativeTYPE,
+    fmi2SetRealInputDerivatives: fmi2SetRealInputDerivativesTYPE,
+    fmi2GetRealOutputDerivatives: fmi2GetRealOutputDerivativesTYPE,
+    fmi2DoStep: fmi2DoStepTYPE,
+    fmi2CancelStep: fmi2CancelStepTYPE,
+    fmi2GetStatus: fmi2GetStatusTYPE,
+    fmi2GetRealStatus: fmi2GetRealStatusTYPE,
+    fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
+    fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
+    fmi2GetStringStatus: fmi2GetStringStatusTYPE,
+}
