@@ -1,0 +1,440 @@
+//! Robustness and conformance through the C ABI of the packaged FMU: every
+//! function in every state, null pointers, bad value references, absurd values,
+//! hostile but finite operation, FMU states, threads.
+
+mod abi;
+
+use std::ffi::CString;
+use std::ptr::{null, null_mut};
+
+use abi::*;
+use fmi_sys::fmi2::*;
+use sabb::fmi::variables::{Causality, Kind, VARIABLES};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+}
+use Phase::*;
+const PHASES: [Phase; 6] = [Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error];
+
+/// An instance driven into `phase` by legal calls (and, for Error, one illegal one).
+fn in_phase(phase: Phase) -> Fmu {
+    let fmu = Fmu::new(&format!("{phase:?}"));
+    match phase {
+        Instantiated => {}
+        InitializationMode => {
+            assert_eq!(fmu.setup(), OK);
+            assert_eq!(fmu.enter(), OK);
+        }
+        StepComplete | Terminated | Error => {
+            fmu.initialize();
+            assert_eq!(fmu.step(0.0, 1e-3), OK);
+            if phase == Terminated {
+                assert_eq!(unsafe { (fmu.api.fmi2Terminate)(fmu.c) }, OK);
+            }
+            if phase == Error {
+                assert_eq!(fmu.enter(), ERROR);
+            }
+        }
+        StepFailed => {
+            // Explicit RK4 far above its stability limit: the step diverges.
+            assert_eq!(fmu.set(&[("solver", 1.0), ("rk4_step", 1e-3), ("F_y", 2000.0)]), OK);
+            fmu.initialize();
+            assert_eq!(fmu.step(0.0, 1.0), DISCARD, "{}", fmu.last_message());
+        }
+    }
+    fmu.take_log();
+    fmu
+}
+
+type Call = fn(&Fmu) -> fmi2Status;
+
+/// (name, the call with valid arguments, the states where the standard allows it, status when allowed).
+fn calls() -> Vec<(&'static str, Call, &'static [Phase], fmi2Status)> {
+    const ALL: &[Phase] = &PHASES;
+    const GET: &[Phase] = &[InitializationMode, StepComplete, StepFailed, Terminated, Error];
+    const SET: &[Phase] = &[Instantiated, InitializationMode, StepComplete];
+    const STATUS: &[Phase] = &[StepComplete, StepFailed, Terminated];
+    const OUT_DER: &[Phase] = &[StepComplete, StepFailed, Terminated, Error];
+    vec![
+        ("fmi2SetDebugLogging", |f| unsafe { (f.api.fmi2SetDebugLogging)(f.c, 1, 0, null()) }, ALL, OK),
+        ("fmi2SetupExperiment", |f| f.setup(), &[Instantiated], OK),
+        ("fmi2EnterInitializationMode", |f| f.enter(), &[Instantiated], OK),
+        ("fmi2ExitInitializationMode", |f| f.exit(), &[InitializationMode], OK),
+        ("fmi2Terminate", |f| unsafe { (f.api.fmi2Terminate)(f.c) }, &[StepComplete, StepFailed], OK),
+        ("fmi2Reset", |f| f.reset(), ALL, OK),
+        ("fmi2GetReal", |f| f.get(&["F_x"]).0, GET, OK),
+        ("fmi2GetInteger", |f| {
+            let mut n = 0;
+            unsafe { (f.api.fmi2GetInteger)(f.c, &vr("N_b"), 1, &mut n) }
+        }, GET, OK),
+        ("fmi2GetBoolean", |f| unsafe { (f.api.fmi2GetBoolean)(f.c, null(), 0, null_mut()) }, GET, OK),
+        ("fmi2GetString", |f| unsafe { (f.api.fmi2GetString)(f.c, null(), 0, null_mut()) }, GET, OK),
+        ("fmi2SetReal", |f| f.set(&[("F_y", 100.0)]), SET, OK),
+        ("fmi2SetInteger", |f| unsafe { (f.api.fmi2SetInteger)(f.c, null(), 0, null()) }, SET, OK),
+        ("fmi2SetBoolean", |f| unsafe { (f.api.fmi2SetBoolean)(f.c, null(), 0, null()) }, SET, OK),
+        ("fmi2SetString", |f| unsafe { (f.api.fmi2SetString)(f.c, null(), 0, null()) }, SET, OK),
+        ("fmi2GetFMUstate+Free", |f| {
+            let (s, mut state) = f.get_state();
+            if s != OK {
+                return s;
+            }
+            unsafe { (f.api.fmi2FreeFMUstate)(f.c, &mut state) }
+        }, ALL, OK),
+        ("fmi2SetRealInputDerivatives", |f| unsafe {
+            (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &1, &10.0)
+        }, SET, OK),
+        ("fmi2GetRealOutputDerivatives", |f| {
+            let mut d = 0.0;
+            unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_y"), 1, &1, &mut d) }
+        }, OUT_DER, OK),
+        ("fmi2DoStep", |f| {
+            let (_, t) = { let mut t = 0.0; let s = unsafe { (f.api.fmi2GetRealStatus)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) }; (s, t) };
+            f.step(t, 1e-3)
+        }, &[StepComplete], OK),
+        ("fmi2CancelStep", |f| unsafe { (f.api.fmi2CancelStep)(f.c) }, &[], OK),
+        ("fmi2GetStatus", |f| {
+            let mut s = 0;
+            unsafe { (f.api.fmi2GetStatus)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut s) }
+        }, STATUS, OK),
+        ("fmi2GetRealStatus", |f| {
+            let mut t = 0.0;
+            unsafe { (f.api.fmi2GetRealStatus)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) }
+        }, STATUS, OK),
+        ("fmi2GetBooleanStatus", |f| {
+            let mut b = 0;
+            unsafe { (f.api.fmi2GetBooleanStatus)(f.c, fmi2StatusKind_fmi2Terminated, &mut b) }
+        }, STATUS, OK),
+        ("fmi2GetIntegerStatus", |f| {
+            let mut n = 0;
+            unsafe { (f.api.fmi2GetIntegerStatus)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut n) }
+        }, STATUS, DISCARD),
+        ("fmi2GetStringStatus", |f| {
+            let mut s: fmi2String = null();
+            unsafe { (f.api.fmi2GetStringStatus)(f.c, fmi2StatusKind_fmi2PendingStatus, &mut s) }
+        }, STATUS, DISCARD),
+    ]
+}
+
+#[test]
+fn every_function_in_every_state_follows_the_standards_state_machine() {
+    let mut tried = 0;
+    for phase in PHASES {
+        for (name, call, allowed, when_allowed) in calls() {
+            let fmu = in_phase(phase);
+            let status = call(&fmu);
+            tried += 1;
+            if allowed.contains(&phase) {
+                assert_eq!(status, when_allowed, "{name} in {phase:?}: {:?}", fmu.take_log());
+            } else {
+                assert_eq!(status, ERROR, "{name} must be refused in {phase:?}");
+                let message = fmu.last_message();
+                assert!(message.contains("not allowed"), "{name} in {phase:?}: message {message:?}");
+            }
+        }
+    }
+    // Directional derivatives are not provided: refused everywhere, with a reason.
+    for phase in PHASES {
+        let fmu = in_phase(phase);
+        let status = unsafe { (fmu.api.fmi2GetDirectionalDerivative)(fmu.c, null(), 0, null(), 0, null(), null_mut()) };
+        assert_eq!(status, ERROR);
+        assert!(!fmu.last_message().is_empty());
+        tried += 1;
+    }
+    println!("state machine: {tried} calls tried");
+}
+
+#[test]
+fn after_an_error_reset_brings_the_instance_back() {
+    for phase in PHASES {
+        let fmu = in_phase(phase);
+        assert_eq!(fmu.step(123.0, 1e-3), ERROR);
+        assert_eq!(fmu.step(0.0, 1e-3), ERROR, "the error state refuses stepping");
+        assert_eq!(fmu.reset(), OK);
+        fmu.initialize();
+        assert_eq!(fmu.step(0.0, 1e-3), OK);
+    }
+}
+
+#[test]
+fn null_pointers_are_refused_with_a_message() {
+    let fmu = in_phase(StepComplete);
+    let api = fmu.api;
+    let c = fmu.c;
+    let n = 0;
+    let vr0 = vr("delta_y");
+    let checks: Vec<(&str, Box<dyn Fn() -> fmi2Status>)> = vec![
+        ("GetReal vr", Box::new(move || unsafe { (api.fmi2GetReal)(c, null(), 1, &mut 0.0) })),
+        ("GetReal value", Box::new(move || unsafe { (api.fmi2GetReal)(c, &vr0, 1, null_mut()) })),
+        ("SetReal value", Box::new(move || unsafe { (api.fmi2SetReal)(c, &vr0, 1, null()) })),
+        ("GetInteger value", Box::new(move || unsafe { (api.fmi2GetInteger)(c, &vr0, 1, null_mut()) })),
+        ("SetInteger vr", Box::new(move || unsafe { (api.fmi2SetInteger)(c, null(), 1, &n as *const i32) })),
+        ("GetBoolean value", Box::new(move || unsafe { (api.fmi2GetBoolean)(c, &vr0, 1, null_mut()) })),
+        ("SetString value", Box::new(move || unsafe { (api.fmi2SetString)(c, &vr0, 1, null()) })),
+        ("SetDebugLogging categories", Box::new(move || unsafe { (api.fmi2SetDebugLogging)(c, 1, 2, null()) })),
+        ("SetRealInputDerivatives order", Box::new(move || unsafe { (api.fmi2SetRealInputDerivatives)(c, &vr0, 1, null(), &1.0) })),
+        ("GetRealOutputDerivatives value", Box::new(move || unsafe { (api.fmi2GetRealOutputDerivatives)(c, &vr0, 1, &1, null_mut()) })),
+        ("GetFMUstate", Box::new(move || unsafe { (api.fmi2GetFMUstate)(c, null_mut()) })),
+        ("SetFMUstate", Box::new(move || unsafe { (api.fmi2SetFMUstate)(c, null_mut()) })),
+        ("FreeFMUstate", Box::new(move || unsafe { (api.fmi2FreeFMUstate)(c, null_mut()) })),
+        ("SerializedFMUstateSize", Box::new(move || unsafe { (api.fmi2SerializedFMUstateSize)(c, null_mut(), &mut 0usize) })),
+        ("DeSerializeFMUstate bytes", Box::new(move || unsafe { (api.fmi2DeSerializeFMUstate)(c, null(), 10, &mut null_mut()) })),
+        ("GetStatus value", Box::new(move || unsafe { (api.fmi2GetStatus)(c, fmi2StatusKind_fmi2DoStepStatus, null_mut()) })),
+        ("GetRealStatus value", Box::new(move || unsafe { (api.fmi2GetRealStatus)(c, fmi2StatusKind_fmi2LastSuccessfulTime, null_mut()) })),
+        ("GetStatus kind 99", Box::new(move || unsafe { (api.fmi2GetStatus)(c, 99, &mut 0) })),
+    ];
+    for (what, call) in checks {
+        assert_eq!(call(), ERROR, "{what}");
+        assert!(!fmu.last_message().is_empty(), "{what}: no message");
+        assert_eq!(fmu.reset(), OK);
+        fmu.initialize();
+    }
+    // A null or foreign component is refused without touching it.
+    let garbage = [0u64; 8];
+    for c in [null_mut(), garbage.as_ptr() as fmi2Component] {
+        assert_eq!(unsafe { (api.fmi2DoStep)(c, 0.0, 1e-3, 1) }, ERROR);
+        assert_eq!(unsafe { (api.fmi2GetReal)(c, &vr0, 1, &mut 0.0) }, ERROR);
+        unsafe { (api.fmi2FreeInstance)(c) };
+    }
+}
+
+#[test]
+fn instantiate_refuses_what_it_cannot_run() {
+    let api = api();
+    let log = Log::default();
+    let functions = callbacks(&log);
+    let name = CString::new("x").unwrap();
+    let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+    let guid = guid();
+    unsafe {
+        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, wrong.as_ptr(), null(), &functions, 0, 0).is_null());
+        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, null(), null(), &functions, 0, 0).is_null());
+        assert!((api.fmi2Instantiate)(null(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &functions, 0, 0).is_null());
+        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2ModelExchange, guid.as_ptr(), null(), &functions, 0, 0).is_null());
+        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), null(), 0, 0).is_null());
+        let no_logger = fmi2CallbackFunctions { logger: None, ..functions };
+        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &no_logger, 0, 0).is_null());
+    }
+    let messages = log.messages.lock().unwrap();
+    assert_eq!(messages.len(), 4, "each refusal with a logger is explained: {messages:?}");
+    assert!(messages.iter().any(|m| m.2.contains("GUID")));
+    assert!(messages.iter().any(|m| m.2.contains("co-simulation only")));
+}
+
+#[test]
+fn bad_value_references_and_causalities_are_refused() {
+    let fmu = in_phase(StepComplete);
+    let cases: Vec<(&str, Box<dyn Fn(&Fmu) -> fmi2Status>)> = vec![
+        ("unknown vr", Box::new(|f| unsafe { (f.api.fmi2GetReal)(f.c, &9999, 1, &mut 0.0) })),
+        ("Integer vr with GetReal", Box::new(|f| unsafe { (f.api.fmi2GetReal)(f.c, &vr("N_b"), 1, &mut 0.0) })),
+        ("Real vr with GetInteger", Box::new(|f| unsafe { (f.api.fmi2GetInteger)(f.c, &vr("F_x"), 1, &mut 0) })),
+        ("Real vr with GetBoolean", Box::new(|f| unsafe { (f.api.fmi2GetBoolean)(f.c, &vr("F_x"), 1, &mut 0) })),
+        ("set an output", Box::new(|f| f.set(&[("delta_x", 0.0)]))),
+        ("set a fixed parameter after initialization", Box::new(|f| f.set(&[("sigma", 0.001)]))),
+        ("set an Integer parameter after initialization", Box::new(|f| f.set(&[("N_b", 12.0)]))),
+        ("input derivative of a parameter", Box::new(|f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("sigma"), 1, &1, &1.0) })),
+        ("input derivative of order 2", Box::new(|f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &2, &1.0) })),
+        ("output derivative of order 2", Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_x"), 1, &2, &mut 0.0) })),
+        ("output derivative of an input", Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("F_x"), 1, &1, &mut 0.0) })),
+        ("unknown log category", Box::new(|f| {
+            let c = CString::new("logNonsense").unwrap();
+            let p = c.as_ptr();
+            unsafe { (f.api.fmi2SetDebugLogging)(f.c, 1, 1, &p) }
+        })),
+    ];
+    for (what, call) in cases {
+        assert_eq!(fmu.reset(), OK);
+        fmu.initialize();
+        let before = fmu.get(&["delta_y", "F_x"]).1;
+        assert_eq!(call(&fmu), ERROR, "{what}");
+        let message = fmu.last_message();
+        assert!(message.len() > 20, "{what}: message {message:?}");
+        assert_eq!(fmu.get(&["delta_y", "F_x"]).1, before, "{what}: the state changed");
+    }
+}
+
+#[test]
+fn non_finite_and_absurd_values_are_refused_naming_the_variable_and_range() {
+    let mut cases = 0;
+    for v in VARIABLES.iter().filter(|v| v.causality != Causality::Output) {
+        let absurd = v.max.unwrap() * 10.0 + 1.0;
+        let values: Vec<f64> = match v.kind {
+            Kind::Real => vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, absurd, -absurd - 1e300_f64.min(absurd)],
+            Kind::Integer => vec![absurd.min(1e9), -1e9],
+        };
+        for value in values {
+            let fmu = Fmu::new("absurd");
+            let (_, before) = {
+                assert_eq!(fmu.enter(), OK);
+                fmu.get(&["F_y", "sigma", "delta_y"])
+            };
+            assert_eq!(fmu.set(&[(v.name, value)]), ERROR, "{} = {value}", v.name);
+            let message = fmu.last_message();
+            assert!(message.contains(v.name), "{}: message {message:?} does not name it", v.name);
+            assert!(message.contains('['), "{}: message {message:?} gives no range", v.name);
+            assert_eq!(fmu.get(&["F_y", "sigma", "delta_y"]).1, before, "{} = {value} changed the state", v.name);
+            assert_eq!(fmu.reset(), OK);
+            fmu.initialize();
+            cases += 1;
+        }
+    }
+    println!("absurd values: {cases} cases");
+}
+
+#[test]
+fn communication_steps_must_be_positive_finite_and_contiguous() {
+    for (tc, h) in [(0.0, 0.0), (0.0, -1e-3), (0.0, f64::NAN), (0.0, f64::INFINITY), (f64::NAN, 1e-3), (0.5, 1e-3), (-1e-3, 1e-3)] {
+        let fmu = in_phase(StepComplete);
+        let (_, before) = fmu.get(&["delta_y", "theta_s"]);
+        assert_eq!(fmu.step(tc + 1e-3, h), ERROR, "tc = {tc}, h = {h}");
+        assert!(fmu.last_message().contains("fmi2DoStep"), "{}", fmu.last_message());
+        assert_eq!(fmu.get(&["delta_y", "theta_s"]).1, before);
+    }
+}
+
+#[test]
+fn hostile_but_finite_operation_never_returns_ok_with_non_finite_outputs() {
+    let outputs = real_outputs();
+    let cases: [(&str, &[(&str, f64)], &[(&str, f64)]); 6] = [
+        ("omega_s jumps to 5000 rad/s", &[("F_y", 2000.0), ("e", 0.02)], &[("omega_s", 5000.0)]),
+        ("largest load 1e6 N", &[], &[("F_y", 1e6), ("F_x", -1e6), ("F_z", 1e6)]),
+        ("axial load unloads a row", &[("F_y", 500.0)], &[("F_z", 20000.0)]),
+        ("P_n = 1 mm", &[("P_n", 1e-3), ("F_y", 2000.0)], &[("omega_s", 100.0)]),
+        ("lightly damped, speed step", &[("sigma", 0.0), ("F_y", 2000.0)], &[("omega_s", 1000.0), ("F_y", -2000.0)]),
+        ("no gravity, no load, clearance", &[("g", 0.0), ("P_n", 40e-6)], &[("F_x", 5.0)]),
+    ];
+    for (what, before_init, after_init) in cases {
+        let fmu = Fmu::new(what);
+        assert_eq!(fmu.set(before_init), OK, "{what}");
+        fmu.initialize();
+        assert_eq!(fmu.set(after_init), OK, "{what}");
+        let mut t = 0.0;
+        for _ in 0..50 {
+            let status = fmu.step(t, 1e-3);
+            let (get, values) = fmu.get_vrs(&outputs);
+            if status == OK {
+                assert_eq!(get, OK);
+                assert!(values.iter().all(|v| v.is_finite()), "{what}: fmi2OK with non-finite outputs at t = {t}");
+                t += 1e-3;
+            } else {
+                assert!(status == DISCARD || status == ERROR, "{what}: status {status}");
+                assert!(!fmu.last_message().is_empty(), "{what}: refused without a message");
+                break;
+            }
+        }
+    }
+}
+
+#[test]
+fn fmu_state_round_trips_continue_bit_identically_and_bad_blobs_are_refused() {
+    let fmu = Fmu::new("state");
+    assert_eq!(fmu.set(&[("sigma", 2.5e-5), ("e", 0.02), ("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 50.0)]), OK);
+    fmu.initialize();
+    let outputs = real_outputs();
+    let run = |f: &Fmu, t0: f64| -> Vec<u64> {
+        let mut bits = Vec::new();
+        for n in 0..40 {
+            assert_eq!(f.step(t0 + n as f64 * 1e-3, 1e-3), OK);
+            bits.extend(f.get_vrs(&outputs).1.iter().map(|v| v.to_bits()));
+        }
+        bits
+    };
+    run(&fmu, 0.0);
+    let (s, state) = fmu.get_state();
+    assert_eq!(s, OK);
+    let first = run(&fmu, 0.04);
+    assert_eq!(fmu.set_state(state), OK);
+    assert_eq!(run(&fmu, 0.04), first, "get/set continues bit for bit");
+
+    let bytes = fmu.serialize(state);
+    let (s, restored) = fmu.deserialize(&bytes);
+    assert_eq!(s, OK);
+    assert_eq!(fmu.set_state(restored), OK);
+    assert_eq!(run(&fmu, 0.04), first, "serialize/deserialize continues bit for bit");
+
+    // Every single-byte corruption, truncation and a foreign layout version are refused.
+    let mut refused = 0;
+    for i in 0..bytes.len() {
+        let mut bad = bytes.clone();
+        bad[i] ^= 0x01;
+        let (s, _) = fmu.deserialize(&bad);
+        assert_eq!(s, ERROR, "corrupted byte {i} accepted");
+        assert_eq!(fmu.set_state(state), OK, "SetFMUstate leads out of the error state");
+        refused += 1;
+    }
+    for len in [0, 1, 8, bytes.len() / 2, bytes.len() - 1] {
+        assert_eq!(fmu.deserialize(&bytes[..len]).0, ERROR, "truncated to {len}");
+        assert_eq!(fmu.set_state(state), OK);
+        refused += 1;
+    }
+    let mut foreign = bytes.clone();
+    foreign[8] = 99; // layout version
+    let n = foreign.len();
+    let crc = crc32fast::hash(&foreign[..n - 4]).to_le_bytes();
+    foreign[n - 4..].copy_from_slice(&crc);
+    assert_eq!(fmu.deserialize(&foreign).0, ERROR);
+    assert!(fmu.last_message().contains("version"), "{}", fmu.last_message());
+    println!("bad blobs refused: {}", refused + 1);
+
+    // Reset, then the same run from the start, gives the same outputs.
+    assert_eq!(fmu.reset(), OK);
+    assert_eq!(fmu.set(&[("sigma", 2.5e-5), ("e", 0.02), ("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 50.0)]), OK);
+    fmu.initialize();
+    let again = run(&fmu, 0.0);
+    let fresh = Fmu::new("fresh");
+    assert_eq!(fresh.set(&[("sigma", 2.5e-5), ("e", 0.02), ("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 50.0)]), OK);
+    fresh.initialize();
+    assert_eq!(run(&fresh, 0.0), again);
+    // A state from another instance's pointer is refused.
+    let (_, other) = fresh.get_state();
+    assert_eq!(fmu.set_state(other), ERROR);
+}
+
+fn scenario(name: &str, seed: u64) -> Vec<u64> {
+    let fmu = Fmu::new(name);
+    let fy = 1000.0 + 100.0 * seed as f64;
+    assert_eq!(fmu.set(&[("sigma", 2.5e-5), ("e", 0.02), ("P_irw", 1e-6), ("N_irw", 7.0), ("F_y", fy), ("omega_s", 50.0)]), OK);
+    fmu.initialize();
+    let outputs = real_outputs();
+    let mut bits = Vec::new();
+    for n in 0..100 {
+        assert_eq!(fmu.step(n as f64 * 1e-3, 1e-3), OK);
+        bits.extend(fmu.get_vrs(&outputs).1.iter().map(|v| v.to_bits()));
+    }
+    bits
+}
+
+#[test]
+fn eight_threads_give_the_serial_results_bit_for_bit() {
+    let serial: Vec<Vec<u64>> = (0..8).map(|i| scenario("serial", i)).collect();
+    let threads: Vec<_> = (0..8).map(|i| std::thread::spawn(move || scenario("thread", i))).collect();
+    for (i, t) in threads.into_iter().enumerate() {
+        assert_eq!(t.join().unwrap(), serial[i], "thread {i}");
+    }
+}
+
+#[test]
+fn interleaved_instances_do_not_disturb_each_other() {
+    let alone = scenario("alone", 3);
+    let a = Fmu::new("a");
+    let b = Fmu::new("b");
+    for (f, fy) in [(&a, 1300.0), (&b, 5000.0)] {
+        assert_eq!(f.set(&[("sigma", 2.5e-5), ("e", 0.02), ("P_irw", 1e-6), ("N_irw", 7.0), ("F_y", fy), ("omega_s", 50.0)]), OK);
+        f.initialize();
+    }
+    let outputs = real_outputs();
+    let mut bits = Vec::new();
+    for n in 0..100 {
+        assert_eq!(b.step(n as f64 * 1e-3, 1e-3), OK);
+        assert_eq!(a.step(n as f64 * 1e-3, 1e-3), OK);
+        bits.extend(a.get_vrs(&outputs).1.iter().map(|v| v.to_bits()));
+        b.get_vrs(&outputs);
+    }
+    assert_eq!(bits, alone);
+}
