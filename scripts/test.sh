@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 cargo run --release --quiet -p fmu-packaging
 cargo test --release --workspace
-.venv/bin/python -m pytest -q tests/python
+PYTHONPATH="$PWD/python" .venv/bin/python -m pytest -q tests/python python/tests
