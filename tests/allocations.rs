@@ -1,0 +1,130 @@
+//! fmi2DoStep, fmi2GetReal and fmi2SetReal allocate nothing on the heap: a counting
+//! global allocator watches the FMU's own exported functions, linked in from the crate.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::ffi::CString;
+use std::cell::Cell;
+
+use fmi_sys::fmi2::*;
+use sabb::fmi::variables::{vr, Causality, Kind, GUID, VARIABLES};
+
+struct Counting;
+
+thread_local! {
+    /// Counting is per thread: other tests' threads allocate as they please.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn counting(on: bool) {
+    COUNTING.with(|c| c.set(on));
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|a| a.get())
+}
+
+fn count() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+extern "C" {
+    fn fmi2Instantiate(
+        name: fmi2String,
+        kind: fmi2Type,
+        guid: fmi2String,
+        resources: fmi2String,
+        functions: *const fmi2CallbackFunctions,
+        visible: fmi2Boolean,
+        logging_on: fmi2Boolean,
+    ) -> fmi2Component;
+    fn fmi2FreeInstance(c: fmi2Component);
+    fn fmi2SetupExperiment(c: fmi2Component, td: fmi2Boolean, tol: f64, t0: f64, sd: fmi2Boolean, t1: f64) -> fmi2Status;
+    fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
+    fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
+    fn fmi2SetInteger(c: fmi2Component, vr: *const u32, n: usize, v: *const i32) -> fmi2Status;
+    fn fmi2SetReal(c: fmi2Component, vr: *const u32, n: usize, v: *const f64) -> fmi2Status;
+    fn fmi2GetReal(c: fmi2Component, vr: *const u32, n: usize, v: *mut f64) -> fmi2Status;
+    fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const u32, n: usize, o: *const i32, v: *const f64) -> fmi2Status;
+    fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
+}
+
+unsafe extern "C" fn quiet(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2Status, _: fmi2String, _: fmi2String) {}
+
+#[test]
+fn stepping_getting_and_setting_allocate_nothing() {
+    // Make sure the crate's exported symbols are linked in.
+    let _ = sabb::fmi::variables::MODEL_DESCRIPTION.len();
+    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+    type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+    let functions = fmi2CallbackFunctions {
+        logger: Some(unsafe { std::mem::transmute::<Fixed, Variadic>(quiet) }),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let name = CString::new("alloc").unwrap();
+    let guid = CString::new(GUID).unwrap();
+    let outputs: Vec<u32> =
+        VARIABLES.iter().filter(|v| v.causality == Causality::Output && v.kind == Kind::Real).map(|v| v.vr).collect();
+    let mut values = vec![0.0; outputs.len()];
+    for (sigma, p_irw, solver) in [(0.0025, 0.0, 0), (2.5e-5, 2e-6, 0), (0.0025, 2e-6, 1)] {
+        unsafe {
+            let c = fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &functions, 0, 0);
+            assert!(!c.is_null());
+            assert_eq!(fmi2SetReal(c, [vr::SIGMA, vr::E, vr::P_IRW, vr::F_Y, vr::F_Z].as_ptr(), 5, [sigma, 0.02, p_irw, 2000.0, 40.0].as_ptr()), 0);
+            if solver == 1 {
+                assert_eq!(fmi2SetReal(c, [vr::RK4_STEP].as_ptr(), 1, [2e-6].as_ptr()), 0);
+                assert_eq!(fmi2SetInteger(c, [vr::SOLVER].as_ptr(), 1, [1].as_ptr()), 0);
+            }
+            assert_eq!(fmi2SetupExperiment(c, 1, 1e-6, 0.0, 0, 0.0), 0);
+            assert_eq!(fmi2EnterInitializationMode(c), 0);
+            assert_eq!(fmi2ExitInitializationMode(c), 0);
+            counting(true);
+            let before = allocations();
+            for n in 0..200 {
+                let t = n as f64 * 1e-3;
+                assert_eq!(fmi2SetReal(c, [vr::OMEGA_S, vr::F_Y].as_ptr(), 2, [50.0, 2000.0 + n as f64].as_ptr()), 0);
+                assert_eq!(fmi2SetRealInputDerivatives(c, [vr::OMEGA_S].as_ptr(), 1, [1].as_ptr(), [0.0].as_ptr()), 0);
+                assert_eq!(fmi2DoStep(c, t, 1e-3, 1), 0);
+                assert_eq!(fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()), 0);
+            }
+            let allocations = allocations() - before;
+            counting(false);
+            assert!(values.iter().all(|v| v.is_finite()));
+            assert_eq!(allocations, 0, "σ = {sigma}, P_irw = {p_irw}: {allocations} heap allocations in 200 set/step/get rounds");
+            fmi2FreeInstance(c);
+        }
+    }
+}
+
+#[test]
+fn the_counter_counts() {
+    counting(true);
+    let before = allocations();
+    let v: Vec<u8> = Vec::with_capacity(16);
+    let after = allocations();
+    drop(v);
+    counting(false);
+    assert!(after > before, "a Vec allocation must be counted");
+}
