@@ -10,11 +10,20 @@ use crate::bearing::{Bearing, BearingError, BearingParams, InputRamp, Inputs, St
 use crate::solver::{BearingProblem, Integrator, Rk4, Rodas4, Solver, SolverError, Stats};
 
 /// Default relative tolerance of the adaptive integrator.
-pub const DEFAULT_TOLERANCE: f64 = 1e-6;
+pub const DEFAULT_TOLERANCE: f64 = 1e-7;
 
-/// Component scales for the absolute tolerance: 1 µm, 1 mm/s, 1 rad.
-pub fn nominal_state() -> State {
-    State::from_column_slice(&[1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3, 1.0])
+/// Component scales for the absolute tolerance: 1 µm for q, 1 rad for θ_s, and for q'
+/// 1 µm times min(1/σ, 2π·1 kHz).
+///
+/// The velocity scale balances the two ways an error reaches the acceleration output,
+/// K·δq/M and c·δq'/M with c = σ·K: δq' = δq/σ weighs as much as δq. In the stiff
+/// regime (σ = 0.0025 s) that asks for q' to 0.4 mm/s × tolerance; without damping the
+/// oscillator's own scale, ω·δq with ω at 1 kHz, takes over.
+pub fn nominal_state(params: &BearingParams) -> State {
+    let q = 1e-6;
+    let omega = 2.0 * std::f64::consts::PI * 1000.0;
+    let v = q * if params.sigma > 0.0 { (1.0 / params.sigma).min(omega) } else { omega };
+    State::from_column_slice(&[q, q, q, v, v, v, 1.0])
 }
 
 /// Which integrator, with its settings.
@@ -33,10 +42,10 @@ impl Default for SolverSettings {
 }
 
 impl SolverSettings {
-    pub fn build(self) -> Solver {
+    pub fn build(self, params: &BearingParams) -> Solver {
         match self {
             SolverSettings::Adaptive { tolerance, max_step } => {
-                let mut s = Rodas4::new(tolerance, nominal_state());
+                let mut s = Rodas4::new(tolerance, nominal_state(params));
                 s.max_step = max_step;
                 Solver::Rodas4(s)
             }
@@ -129,7 +138,7 @@ impl Simulation {
             time: t0,
             state: state(q0, Vector3::zeros(), theta0),
             inputs: ramp,
-            solver: settings.build(),
+            solver: settings.build(bearing.params()),
             stats: Stats::default(),
         };
         Ok(Self { bearing, now })

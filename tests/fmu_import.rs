@@ -64,7 +64,7 @@ fn fmu_outputs_equal_the_rust_core() {
 
     let import = import();
     let mut fmu = import.instantiate_cs("core", false, false).unwrap();
-    fmu.setup_experiment(Some(1e-6), 0.0, None).unwrap();
+    fmu.setup_experiment(None, 0.0, None).unwrap();
     fmu.set_real(&[vr("sigma"), vr("e"), vr("P_irw")], &[params.sigma, params.e, params.p_irw]).unwrap();
     fmu.set_integer(&[vr("N_irw")], &[7]).unwrap();
     fmu.set_real(&[vr("F_y"), vr("F_z"), vr("omega_s")], &[force.y, force.z, omega]).unwrap();

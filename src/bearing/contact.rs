@@ -257,6 +257,44 @@ impl Bearing {
         (f, k_t)
     }
 
+    /// F_b, the tangent stiffness ∂F_b/∂q and the derivative of its diagonal,
+    /// `D[(k, m)] = ∂(∂F_bk/∂q_k)/∂q_m`, which the Jacobian of the tangent damping needs.
+    ///
+    /// With h' = dh/dA_ij = 0.75·K/(√δ·A_ij²) − 3h/A_ij,
+    /// ∂D_k/∂q_m = Σ h·d_m·J_kk + (h'/A_ij)·d_m·d_k² + 2h·d_k·J_km. The 1/√δ of a ball
+    /// that only just touches is capped at δ = [`JACOBIAN_MIN_DEFORMATION`]: a Jacobian
+    /// needs the trend, not the singularity.
+    pub fn restoring_force_tangent_and_its_diagonal_derivative(
+        &self,
+        q: &Vector3<f64>,
+        theta_s: f64,
+    ) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+        let mut f = Vector3::zeros();
+        let mut k_t = Matrix3::zeros();
+        let mut dd = Matrix3::zeros();
+        let k = self.params.k_contact;
+        self.for_each_loaded_ball(q, theta_s, |b| {
+            let (load, slope) = self.hertz(b.deformation);
+            let inv_a = 1.0 / b.centre_distance;
+            let g = load * inv_a;
+            let h = (slope - g) * inv_a * inv_a;
+            let d = Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
+            let mut j = e_r * e_r.transpose();
+            j[(2, 2)] = 1.0;
+            f += g * d;
+            k_t += g * j + h * (d * d.transpose());
+            let root = b.deformation.max(JACOBIAN_MIN_DEFORMATION).sqrt();
+            let h_prime = 0.75 * k / (root * b.centre_distance * b.centre_distance) - 3.0 * h * inv_a;
+            for kk in 0..3 {
+                for m in 0..3 {
+                    dd[(kk, m)] += h * d[m] * j[(kk, kk)] + h_prime * inv_a * d[m] * d[kk] * d[kk] + 2.0 * h * d[kk] * j[(kk, m)];
+                }
+            }
+        });
+        (f, k_t, dd)
+    }
+
     /// Tangent stiffness ∂F_b/∂q (N/m), 3×3.
     pub fn tangent_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Matrix3<f64> {
         self.restoring_force_and_tangent(q, theta_s).1
@@ -332,6 +370,10 @@ impl Bearing {
         e
     }
 }
+
+/// Smallest deformation (m) whose δ^-1/2 enters the Jacobian (see
+/// [`Bearing::restoring_force_tangent_and_its_diagonal_derivative`]).
+pub const JACOBIAN_MIN_DEFORMATION: f64 = 1e-8;
 
 /// Below this |q_k| (m) the secant difference quotient is replaced by the tangent diagonal,
 /// its limit: the quotient of two nearly equal forces would carry only rounding noise.

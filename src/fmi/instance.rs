@@ -5,7 +5,6 @@
 
 use nalgebra::Vector3;
 
-use crate::bearing::dynamics::shaft_angle;
 use crate::bearing::{BearingParams, DampingLaw, Inputs, State};
 use crate::simulation::{outputs_at, Outputs, Simulation, SolverSettings, DEFAULT_TOLERANCE};
 
@@ -740,15 +739,16 @@ impl Instance {
             let failure = match result {
                 Err(e) => Some(e.to_string()),
                 Ok(()) => {
+                    // Every output is finite when the state, the ball forces and the
+                    // acceleration are (one contact evaluation); the rest is computed
+                    // when a master asks for it.
                     let after = sim.inputs().value;
-                    let o = outputs_at(sim.bearing(), sim.state(), &after);
-                    let finite = [o.displacement, o.velocity, o.acceleration, o.restoring_force, o.secant_stiffness]
-                        .iter()
-                        .all(|v| v.iter().all(|x| x.is_finite()))
-                        && shaft_angle(sim.state()).is_finite();
+                    let e = sim.bearing().evaluate(sim.state(), &after);
+                    let finite = sim.state().iter().all(|x| x.is_finite())
+                        && [e.restoring_force, e.acceleration, e.tangent_diagonal].iter().all(|v| v.iter().all(|x| x.is_finite()));
                     if finite {
                         s.inputs = after;
-                        s.outputs = Some(o);
+                        s.outputs = None;
                         None
                     } else {
                         Some(format!("the outputs at t = {t_end} are not finite"))

@@ -219,6 +219,8 @@ impl FmuState {
                         e.state(&r.atol);
                         e.f64(r.max_step);
                         e.f64(r.next_step);
+                        e.f64(r.accepted_step);
+                        e.f64(r.accepted_error);
                     }
                     Solver::Rk4(r) => {
                         e.u8(1);
@@ -292,7 +294,14 @@ impl FmuState {
                 let state = d.state()?;
                 let inputs = InputRamp { t0: d.f64()?, value: d.inputs()?, rate: d.inputs()? };
                 let solver = match d.u8()? {
-                    0 => Solver::Rodas4(Rodas4 { rtol: d.f64()?, atol: d.state()?, max_step: d.f64()?, next_step: d.f64()? }),
+                    0 => Solver::Rodas4(Rodas4 {
+                        rtol: d.f64()?,
+                        atol: d.state()?,
+                        max_step: d.f64()?,
+                        next_step: d.f64()?,
+                        accepted_step: d.f64()?,
+                        accepted_error: d.f64()?,
+                    }),
                     1 => Solver::Rk4(Rk4 { step: d.f64()? }),
                     _ => return Err("the serialized state has an unknown solver"),
                 };

@@ -40,6 +40,10 @@ const C: [[f64; 5]; STAGES] = [
 ];
 const M: [f64; STAGES] = [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0, 1.0];
 
+const SAFETY: f64 = 0.9;
+const MIN_FACTOR: f64 = 0.2;
+const MAX_FACTOR: f64 = 6.0;
+
 /// Smallest step (s) before the integration is declared a failure.
 pub const MIN_STEP: f64 = 1e-13;
 
@@ -54,12 +58,16 @@ pub struct Rodas4 {
     pub max_step: f64,
     /// The step the controller proposes next; 0 before the first step.
     pub next_step: f64,
+    /// Size and error norm of the last accepted step (Gustafsson's predictive controller);
+    /// 0 before the first one.
+    pub accepted_step: f64,
+    pub accepted_error: f64,
 }
 
 impl Rodas4 {
     /// Tolerance `rtol`, and absolute tolerance `rtol·nominal` per component.
     pub fn new(rtol: f64, nominal: State) -> Self {
-        Self { rtol, atol: nominal * rtol, max_step: f64::INFINITY, next_step: 0.0 }
+        Self { rtol, atol: nominal * rtol, max_step: f64::INFINITY, next_step: 0.0, accepted_step: 0.0, accepted_error: 0.0 }
     }
 
     fn error_norm(&self, y: &State, y_new: &State, err: &State) -> f64 {
@@ -118,6 +126,7 @@ impl Integrator for Rodas4 {
             self.next_step = 1e-6;
         }
         let mut steps = 0u64;
+        let mut rejected_before = false;
         let mut jac: Option<(Jacobian, State)> = None;
         while *t < t_end {
             let remaining = t_end - *t;
@@ -150,8 +159,24 @@ impl Integrator for Rodas4 {
                 self.next_step = 0.1 * h;
                 continue;
             }
-            let factor = (0.9 * norm.max(1e-10).powf(-0.25)).clamp(0.2, 6.0);
+            // Step-size control of Hairer & Wanner's RODAS: the classical factor, and after
+            // an accepted step Gustafsson's predictive factor when that is smaller; no
+            // growth right after a rejection.
+            let classical = SAFETY * norm.max(1e-10).powf(-0.25);
             if norm <= 1.0 {
+                let mut factor = classical;
+                if self.accepted_step > 0.0 {
+                    let predictive = SAFETY * (h / self.accepted_step)
+                        * (self.accepted_error / norm.max(1e-10) / norm.max(1e-10)).powf(0.25);
+                    factor = factor.min(predictive);
+                }
+                factor = factor.clamp(MIN_FACTOR, MAX_FACTOR);
+                if rejected_before {
+                    factor = factor.min(1.0);
+                }
+                self.accepted_step = h;
+                self.accepted_error = norm.max(1e-2);
+                rejected_before = false;
                 *y = y_new;
                 *t = if h == remaining { t_end } else { *t + h };
                 stats.accepted_steps += 1;
@@ -160,7 +185,8 @@ impl Integrator for Rodas4 {
                 self.next_step = if h < planned { planned.max(h * factor) } else { h * factor };
             } else {
                 stats.rejected_steps += 1;
-                self.next_step = h * factor.min(1.0);
+                rejected_before = true;
+                self.next_step = h * classical.clamp(MIN_FACTOR, 1.0);
             }
         }
         if y.iter().all(|v| v.is_finite()) {
