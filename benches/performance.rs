@@ -161,7 +161,8 @@ fn main() {
     let date = std::process::Command::new("date").args(["-u", "+%Y-%m-%d %H:%M UTC"]).output().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_default();
     writeln!(md, "# Benchmarks\n").unwrap();
     writeln!(md, "Regenerate with `bash scripts/bench.sh` (it runs `cargo bench --bench performance -- --write BENCHMARKS.md` pinned to one core with `taskset -c 0`).\n").unwrap();
-    writeln!(md, "Machine: {cpu}, {} logical cores (one used); {date}; commit {commit}. Wall times are the best of 3 runs.\n", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0)).unwrap();
+    let cores = std::fs::read_to_string("/proc/cpuinfo").map(|s| s.lines().filter(|l| l.starts_with("processor")).count()).unwrap_or(0);
+    writeln!(md, "Machine: {cpu}, {cores} logical cores, this process pinned to one; {date}; commit {commit}. Wall times are the best of 3 runs; overheads below ~200 ns are within the noise.\n").unwrap();
     if !quick {
         rhs_per_ball(&mut md);
     }
@@ -208,8 +209,10 @@ fn main() {
                 summary.push((b.name, DURATION / wall, rhs_k / rhs, worst(&e3)));
             }
             None => {
-                writeln!(rk4_rows, "| {} | none down to 5e-7 | | | | | |", b.name).unwrap();
-                summary.push((b.name, DURATION / wall, f64::NAN, worst(&e3)));
+                // Not even 5e-7 s (8e6 evaluations) is as accurate: the saving is at least that ratio.
+                let bound = 4.0 * DURATION / 5e-7 / rhs;
+                writeln!(rk4_rows, "| {} | below 5e-7 (none of the steps tried is as accurate) | | | > 8000000 | | > {bound:.0}× |", b.name).unwrap();
+                summary.push((b.name, DURATION / wall, bound, worst(&e3)));
             }
         }
     }
@@ -300,7 +303,7 @@ fn main() {
     writeln!(md, "\n## Against the targets\n").unwrap();
     writeln!(md, "| case | real-time factor | RHS saving vs RK4 | worst err q / err a |\n|---|---|---|---|").unwrap();
     for (name, rtf, saving, e) in summary {
-        writeln!(md, "| {name} | {rtf:.0} | {saving:.1}× | {:.1e} / {:.1e} |", e.0, e.1).unwrap();
+        writeln!(md, "| {name} | {rtf:.0} | {}{saving:.1}× | {:.1e} / {:.1e} |", if name.starts_with("B2") && saving > 50.0 { "> " } else { "" }, e.0, e.1).unwrap();
     }
     print!("{md}");
     if let Some(path) = write {
