@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # The whole test suite: Rust unit and integration tests against the packaged FMU,
-# then the Python tests through fmpy. Installs what it needs first.
+# the panic-injection build, 10,000 life cycles under valgrind, then the Python tests
+# through fmpy, libcosim and fmutool. Installs what it needs first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 cargo run --release --quiet -p fmu-packaging
 cargo test --release --workspace
+cargo test --release --features panic-injection --test panic_injection
+bash scripts/valgrind.sh 10000
 PYTHONPATH="$PWD/python" .venv/bin/python -m pytest -q tests/python python/tests

@@ -256,8 +256,16 @@ impl Instance {
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Status {
         self.call("fmi2SetDebugLogging", mask::ANY_BUT_FATAL, |s| {
             if categories.is_empty() {
+                // All debug messages on, or off. The messages that explain a non-OK status
+                // (warning, discard, error, fatal) are not debug output: they stay on unless
+                // a master switches their category off by name.
                 s.logging_on = on;
-                s.categories = [on; 6];
+                if on {
+                    s.categories = [true; 6];
+                } else {
+                    s.categories[0] = false;
+                    s.categories[5] = false;
+                }
                 return Ok(Status::Ok);
             }
             let mut indices = [false; 6];

@@ -1,0 +1,63 @@
+//! A panic inside the model comes out of the C ABI as fmi2Error with a message, never as
+//! an unwind into the host; the instance then resets and frees normally.
+//! Needs the test-only feature: `cargo test --release --features panic-injection --test panic_injection`.
+#![cfg(feature = "panic-injection")]
+
+use std::ffi::{c_void, CStr, CString};
+use std::sync::Mutex;
+
+use fmi_sys::fmi2::*;
+use sabb::fmi::variables::GUID;
+
+extern "C" {
+    fn fmi2Instantiate(n: fmi2String, k: fmi2Type, g: fmi2String, r: fmi2String, f: *const fmi2CallbackFunctions, v: fmi2Boolean, l: fmi2Boolean) -> fmi2Component;
+    fn fmi2FreeInstance(c: fmi2Component);
+    fn fmi2SetupExperiment(c: fmi2Component, td: fmi2Boolean, tol: f64, t0: f64, sd: fmi2Boolean, t1: f64) -> fmi2Status;
+    fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
+    fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
+    fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
+    fn fmi2Reset(c: fmi2Component) -> fmi2Status;
+    fn sabb_inject_panic(c: fmi2Component) -> fmi2Status;
+}
+
+static MESSAGES: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+unsafe extern "C" fn record(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2Status, _: fmi2String, m: fmi2String) {
+    MESSAGES.lock().unwrap().push(unsafe { CStr::from_ptr(m) }.to_string_lossy().into_owned());
+}
+
+#[test]
+fn an_injected_panic_is_fmi2_error_and_the_instance_recovers() {
+    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+    type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+    let functions = fmi2CallbackFunctions {
+        logger: Some(unsafe { std::mem::transmute::<Fixed, Variadic>(record) }),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut::<c_void>(),
+    };
+    let (name, guid) = (CString::new("panic").unwrap(), CString::new(GUID).unwrap());
+    // The test's panic hook would print the injected panic; keep the output clean.
+    std::panic::set_hook(Box::new(|_| {}));
+    unsafe {
+        let c = fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &functions, 0, 0);
+        assert!(!c.is_null());
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2Status_fmi2OK);
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2Status_fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2Status_fmi2OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-3, 1), fmi2Status_fmi2OK);
+        assert_eq!(sabb_inject_panic(c), fmi2Status_fmi2OK);
+        assert_eq!(fmi2DoStep(c, 1e-3, 1e-3, 1), fmi2Status_fmi2Error);
+        let last = MESSAGES.lock().unwrap().last().cloned().unwrap_or_default();
+        assert!(last.contains("internal error") && last.contains("panic injected"), "{last}");
+        assert_eq!(fmi2DoStep(c, 1e-3, 1e-3, 1), fmi2Status_fmi2Error, "the error state holds");
+        assert_eq!(fmi2Reset(c), fmi2Status_fmi2OK);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2Status_fmi2OK);
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2Status_fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2Status_fmi2OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-3, 1), fmi2Status_fmi2OK);
+        fmi2FreeInstance(c);
+    }
+    let _ = std::panic::take_hook();
+}
