@@ -438,3 +438,64 @@ fn interleaved_instances_do_not_disturb_each_other() {
     }
     assert_eq!(bits, alone);
 }
+
+#[test]
+fn output_derivatives_match_the_trajectory() {
+    let fmu = Fmu::new("derivatives");
+    assert_eq!(fmu.set(&[("sigma", 2.5e-5), ("e", 0.02), ("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 50.0)]), OK);
+    unsafe { assert_eq!((fmu.api.fmi2SetupExperiment)(fmu.c, 1, 1e-12, 0.0, 0, 0.0), OK) };
+    assert_eq!(fmu.enter(), OK);
+    assert_eq!(fmu.exit(), OK);
+    let names = ["delta_y", "v_y", "a_y", "Fb_y", "kt_y", "theta_s", "omega_c"];
+    let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+    // The 1.5 kHz modes make the trapezoid rule need a short step; the tight tolerance
+    // keeps the integration error of the difference below it.
+    let h = 1e-6;
+    let mut t = 0.0;
+    for _ in 0..20 {
+        assert_eq!(fmu.step(t, 1e-3), OK);
+        t += 1e-3;
+    }
+    let derivative = |f: &Fmu| {
+        let mut d = vec![0.0; vrs.len()];
+        let orders = vec![1; vrs.len()];
+        assert_eq!(unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, vrs.as_ptr(), vrs.len(), orders.as_ptr(), d.as_mut_ptr()) }, OK);
+        d
+    };
+    let d0 = derivative(&fmu);
+    let (_, before) = fmu.get_vrs(&vrs);
+    assert_eq!(fmu.step(t, h), OK);
+    let (_, after) = fmu.get_vrs(&vrs);
+    let d1 = derivative(&fmu);
+    for i in 0..names.len() {
+        let secant = (after[i] - before[i]) / h;
+        let mean = 0.5 * (d0[i] + d1[i]);
+        let scale = mean.abs().max(secant.abs()).max(1e-12);
+        assert!((secant - mean).abs() <= 1e-2 * scale, "d{}/dt: {mean:e} against the secant {secant:e}", names[i]);
+    }
+}
+
+#[test]
+fn the_experiment_tolerance_drives_the_integrator() {
+    let work = |tolerance: f64| {
+        let fmu = Fmu::new("tolerance");
+        assert_eq!(fmu.set(&[("F_y", 2000.0), ("F_z", 40.0), ("e", 0.02), ("omega_s", 50.0)]), OK);
+        unsafe { assert_eq!((fmu.api.fmi2SetupExperiment)(fmu.c, 1, tolerance, 0.0, 0, 0.0), OK) };
+        assert_eq!(fmu.enter(), OK);
+        assert_eq!(fmu.exit(), OK);
+        for n in 0..100 {
+            assert_eq!(fmu.step(n as f64 * 1e-3, 1e-3), OK);
+        }
+        fmu.get(&["solver_rhs_evaluations"]).1[0]
+    };
+    let (loose, default_, tight) = (work(1e-4), work(sabb::simulation::DEFAULT_TOLERANCE), work(1e-9));
+    assert!(loose < default_ && default_ < tight, "RHS evaluations {loose} {default_} {tight}");
+    // No tolerance given: the default.
+    let fmu = Fmu::new("no tolerance");
+    assert_eq!(fmu.set(&[("F_y", 2000.0), ("F_z", 40.0), ("e", 0.02), ("omega_s", 50.0)]), OK);
+    fmu.initialize();
+    for n in 0..100 {
+        assert_eq!(fmu.step(n as f64 * 1e-3, 1e-3), OK);
+    }
+    assert_eq!(fmu.get(&["solver_rhs_evaluations"]).1[0], default_);
+}

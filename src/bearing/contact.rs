@@ -163,22 +163,31 @@ impl Bearing {
         } else {
             (0.0, 0.0)
         };
-        let a0_nominal = a - 0.5 * p.p_n;
+        let (c0, s0) = (self.cos_alpha_0, self.sin_alpha_0);
         for (k, o) in self.offsets.iter().enumerate() {
             let sin_psi = sin_c * o.cos_phi + cos_c * o.sin_phi;
             let cos_psi = cos_c * o.cos_phi - sin_c * o.sin_phi;
-            // Unloaded centre distance with clearance and waviness, eq. 8, 9, 12.
-            let mut a0 = a0_nominal;
+            // A − A0: clearance and waviness, eq. 8, 9, 12.
+            let mut reduction = 0.5 * p.p_n;
             if inner {
-                a0 -= p.p_irw * (sin_pi * o.cos_inner + cos_pi * o.sin_inner);
+                reduction += p.p_irw * (sin_pi * o.cos_inner + cos_pi * o.sin_inner);
             }
             if outer {
-                a0 -= p.p_orw * (sin_po * o.cos_outer + cos_po * o.sin_outer);
+                reduction += p.p_orw * (sin_po * o.cos_outer + cos_po * o.sin_outer);
             }
-            let delta_r = a0 * self.cos_alpha_0 + q.x * sin_psi + q.y * cos_psi; // eq. 4
-            let delta_z = a0 * self.sin_alpha_0 + o.row_sign * q.z; // eq. 5
+            let a0 = a - reduction;
+            let radial = q.x * sin_psi + q.y * cos_psi;
+            let axial = o.row_sign * q.z;
+            let delta_r = a0 * c0 + radial; // eq. 4
+            let delta_z = a0 * s0 + axial; // eq. 5
             let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
-            let deformation = centre_distance - a; // eq. 2
+            // δ = A_ij − A (eq. 2), formed without subtracting two numbers near A: A_ij² − A²
+            // = −reduction·(2A − reduction) + 2·A0·(cos α0·radial + sin α0·axial) + radial² + axial².
+            let excess = -reduction * (2.0 * a - reduction)
+                + 2.0 * a0 * (c0 * radial + s0 * axial)
+                + radial * radial
+                + axial * axial;
+            let deformation = excess / (centre_distance + a);
             if deformation > 0.0 {
                 visit(&BallState {
                     k,

@@ -144,7 +144,7 @@ type Outcome = Result<Status, Refusal>;
 /// Relative tolerance on communication points: masters accumulate time differently.
 const TIME_EPSILON: f64 = 1e-9;
 /// Step of the central difference along the trajectory for output derivatives (s).
-const DERIVATIVE_STEP: f64 = 1e-8;
+const DERIVATIVE_STEP: f64 = 1e-7;
 
 /// One instance of the FMU.
 pub struct Instance {
