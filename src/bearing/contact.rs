@@ -211,6 +211,18 @@ impl Bearing {
         (k * deformation * root, 1.5 * k * root)
     }
 
+    /// The stiffness terms of one loaded ball: g = Q/A_ij, h = (dQ/dδ − g)/A_ij² and
+    /// d = (δr sin ψ, δr cos ψ, (−1)^i δz), so that its force is g·d (eq. 13) and its
+    /// tangent stiffness g·J + h·d dᵀ (MODEL.md §2).
+    #[inline(always)]
+    fn stiffness_terms(&self, b: &BallState) -> (f64, f64, Vector3<f64>) {
+        let (load, slope) = self.hertz(b.deformation);
+        let inv_a = 1.0 / b.centre_distance;
+        let g = load * inv_a;
+        let h = (slope - g) * inv_a * inv_a;
+        (g, h, Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z))
+    }
+
     /// Restoring force of all balls on the shaft, F_b (eq. 13).
     pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
         let mut f = Vector3::zeros();
@@ -232,11 +244,7 @@ impl Bearing {
         let mut f = Vector3::zeros();
         let mut diag = Vector3::zeros();
         self.for_each_loaded_ball(q, theta_s, |b| {
-            let (load, slope) = self.hertz(b.deformation);
-            let inv_a = 1.0 / b.centre_distance;
-            let g = load * inv_a;
-            let h = (slope - g) * inv_a * inv_a;
-            let d = Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            let (g, h, d) = self.stiffness_terms(b);
             f += g * d;
             // g·J + h·d dᵀ on the diagonal; J = e_r e_rᵀ + e_z e_zᵀ.
             diag += Vector3::new(
@@ -253,11 +261,7 @@ impl Bearing {
         let mut f = Vector3::zeros();
         let mut k_t = Matrix3::zeros();
         self.for_each_loaded_ball(q, theta_s, |b| {
-            let (load, slope) = self.hertz(b.deformation);
-            let inv_a = 1.0 / b.centre_distance;
-            let g = load * inv_a;
-            let h = (slope - g) * inv_a * inv_a;
-            let d = Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            let (g, h, d) = self.stiffness_terms(b);
             let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
             f += g * d;
             k_t += g * (e_r * e_r.transpose()) + h * (d * d.transpose());
@@ -283,17 +287,14 @@ impl Bearing {
         let mut dd = Matrix3::zeros();
         let k = self.params.k_contact;
         self.for_each_loaded_ball(q, theta_s, |b| {
-            let (load, slope) = self.hertz(b.deformation);
-            let inv_a = 1.0 / b.centre_distance;
-            let g = load * inv_a;
-            let h = (slope - g) * inv_a * inv_a;
-            let d = Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            let (g, h, d) = self.stiffness_terms(b);
             let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
             let mut j = e_r * e_r.transpose();
             j[(2, 2)] = 1.0;
             f += g * d;
             k_t += g * j + h * (d * d.transpose());
             let root = b.deformation.max(JACOBIAN_MIN_DEFORMATION).sqrt();
+            let inv_a = 1.0 / b.centre_distance;
             let h_prime = 0.75 * k / (root * b.centre_distance * b.centre_distance) - 3.0 * h * inv_a;
             for kk in 0..3 {
                 for m in 0..3 {

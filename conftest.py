@@ -1,12 +1,16 @@
-"""Shared fixtures: the packaged FMU and its model description."""
+"""Fixtures shared by tests/python and python/tests: the packaged FMU.
 
+The studies package is used from the source tree (PYTHONPATH=python), also by the Dask
+workers these tests start."""
+
+import os
 from pathlib import Path
 
 import pytest
-from fmpy import read_model_description
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parent
 FMU = ROOT / "target" / "fmu" / "sabb.fmu"
+os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT / "python"), os.environ.get("PYTHONPATH")]))
 
 
 @pytest.fixture(scope="session")
@@ -18,4 +22,6 @@ def fmu_path() -> str:
 
 @pytest.fixture(scope="session")
 def model_description(fmu_path):
+    from fmpy import read_model_description
+
     return read_model_description(fmu_path)
