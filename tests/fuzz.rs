@@ -13,7 +13,7 @@ use std::ptr::{null, null_mut};
 use abi::*;
 use fmi_sys::fmi2::*;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 #[derive(Clone, Debug)]
 enum Call {
@@ -174,12 +174,17 @@ fn execute(calls: &[Call]) -> Result<usize, TestCaseError> {
     Ok(made + 4)
 }
 
+/// Runs `cases` random sequences per round, a new reproducible seed each round, for one
+/// round or until `seconds` have passed; returns (sequences, calls).
 fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
-    let mut runner = TestRunner::new(Config { cases, failure_persistence: None, ..Config::default() });
     let strategy = proptest::collection::vec(call(), 1..60);
     let start = std::time::Instant::now();
     let (mut sequences, mut calls) = (0u64, 0u64);
-    loop {
+    for round in 0u64.. {
+        let mut seed = [0u8; 32];
+        seed[..8].copy_from_slice(&round.to_le_bytes());
+        let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &seed);
+        let mut runner = TestRunner::new_with_rng(Config { cases, failure_persistence: None, ..Config::default() }, rng);
         let counter = std::cell::Cell::new(0u64);
         let made = std::cell::Cell::new(0u64);
         runner
@@ -189,7 +194,7 @@ fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
                 made.set(made.get() + n as u64);
                 Ok(())
             })
-            .unwrap_or_else(|e| panic!("fuzz failure: {e}"));
+            .unwrap_or_else(|e| panic!("fuzz failure in round {round}: {e}"));
         sequences += counter.get();
         calls += made.get();
         match seconds {
