@@ -178,17 +178,18 @@ impl Bearing {
             let a0 = a - reduction;
             let radial = q.x * sin_psi + q.y * cos_psi;
             let axial = o.row_sign * q.z;
-            let delta_r = a0 * c0 + radial; // eq. 4
-            let delta_z = a0 * s0 + axial; // eq. 5
-            let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
-            // δ = A_ij − A (eq. 2), formed without subtracting two numbers near A: A_ij² − A²
-            // = −reduction·(2A − reduction) + 2·A0·(cos α0·radial + sin α0·axial) + radial² + axial².
+            // δ = A_ij − A (eq. 2) is formed without subtracting two numbers near A:
+            // A_ij² − A² = −reduction·(2A − reduction) + 2·A0·(cos α0·radial + sin α0·axial)
+            // + radial² + axial², and its sign alone decides contact.
             let excess = -reduction * (2.0 * a - reduction)
                 + 2.0 * a0 * (c0 * radial + s0 * axial)
                 + radial * radial
                 + axial * axial;
-            let deformation = excess / (centre_distance + a);
-            if deformation > 0.0 {
+            let delta_r = a0 * c0 + radial; // eq. 4
+            let delta_z = a0 * s0 + axial; // eq. 5
+            let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
+            if excess > 0.0 {
+                let deformation = excess / (centre_distance + a);
                 visit(&BallState {
                     k,
                     sin_psi,
