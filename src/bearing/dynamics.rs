@@ -171,7 +171,8 @@ impl Bearing {
         }
         // ∂a/∂θ_s: the balls' and the waviness' travel with θ_s, and the unbalance's
         // direction, by a forward difference (one evaluation).
-        let a = self.evaluate(y, &u).acceleration;
+        // The acceleration at y from the terms already at hand (as `evaluate` forms it).
+        let a = (self.external_force(&q, theta, &u) - f_b - (p.sigma * stiffness).component_mul(&v)) / p.mass;
         let mut y_theta = *y;
         y_theta[6] += THETA_DIFFERENCE;
         let a_theta = self.evaluate(&y_theta, &u).acceleration;
