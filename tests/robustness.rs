@@ -499,3 +499,25 @@ fn the_experiment_tolerance_drives_the_integrator() {
     }
     assert_eq!(fmu.get(&["solver_rhs_evaluations"]).1[0], default_);
 }
+
+#[test]
+fn setup_experiment_adjusts_an_unusable_tolerance_and_refuses_garbage() {
+    let warn = fmi_sys::fmi2::fmi2Status_fmi2Warning;
+    for (tolerance, expected) in [(0.0, warn), (-1.0, warn), (1.0, warn), (1e-20, warn), (f64::INFINITY, warn), (1e-6, OK), (f64::NAN, ERROR)] {
+        let fmu = Fmu::new("tolerance");
+        let s = unsafe { (fmu.api.fmi2SetupExperiment)(fmu.c, 1, tolerance, 0.0, 0, 0.0) };
+        assert_eq!(s, expected, "tolerance {tolerance}");
+        if expected != OK {
+            assert!(fmu.last_message().contains("tolerance"), "{}", fmu.last_message());
+        }
+        if expected == warn {
+            assert_eq!(fmu.enter(), OK);
+            assert_eq!(fmu.exit(), OK);
+            assert_eq!(fmu.step(0.0, 1e-3), OK);
+        }
+    }
+    for (start, stop) in [(f64::NAN, 1.0), (1.0, 0.5), (0.0, f64::INFINITY)] {
+        let fmu = Fmu::new("times");
+        assert_eq!(unsafe { (fmu.api.fmi2SetupExperiment)(fmu.c, 0, 0.0, start, 1, stop) }, ERROR, "start {start}, stop {stop}");
+    }
+}

@@ -292,11 +292,24 @@ impl Instance {
 
     // ---------------------------------------------------------------- life cycle
 
+    /// A tolerance outside [1e-12, 0.1] (or ≤ 0) is replaced, with fmi2Warning.
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
         self.call("fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |s| {
+            let mut status = Status::Ok;
+            let mut tolerance = tolerance;
             if let Some(tol) = tolerance {
-                if !(tol.is_finite() && (1e-12..=0.1).contains(&tol)) {
-                    return Err(refuse(format!("tolerance = {tol:e} is not allowed: it must be in [1e-12, 0.1]")));
+                if tol.is_nan() {
+                    return Err(refuse("tolerance = NaN is not allowed: it must be a number in (0, 0.1]"));
+                }
+                // A tolerance the integrator cannot use is adjusted, not fatal to the run.
+                let usable = if tol > 0.0 { tol.clamp(1e-12, 0.1) } else { DEFAULT_TOLERANCE };
+                if usable != tol {
+                    s.log(
+                        Status::Warning,
+                        &format!("fmi2SetupExperiment: tolerance = {tol:e} is outside [1e-12, 0.1]; using {usable:e}"),
+                    );
+                    status = Status::Warning;
+                    tolerance = Some(usable);
                 }
             }
             if !start.is_finite() {
@@ -313,7 +326,7 @@ impl Instance {
             s.config.start_time = start;
             s.config.stop_time = stop;
             s.stale = true;
-            Ok(Status::Ok)
+            Ok(status)
         })
     }
 
