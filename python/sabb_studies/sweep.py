@@ -5,6 +5,7 @@ to metrics, spectra and short series, so results are identical to a serial run."
 
 from __future__ import annotations
 
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -131,9 +132,18 @@ def run_cases(cases: list[Case], fmu_path: str, transient: float | list[float], 
     try:
         transients = transient if isinstance(transient, list) else [transient] * len(cases)
         futures = client.map(reduce_run, cases, [str(fmu_path)] * len(cases), transients, pure=False)
-        if progress:
+        if progress and sys.stdout.isatty():
             show_progress(futures, notebook=False)
             print()
+        elif progress:
+            # Not a terminal (a log file, CI): one line per tenth of the runs.
+            from dask.distributed import as_completed
+
+            done, step = 0, max(1, len(futures) // 10)
+            for _ in as_completed(futures):
+                done += 1
+                if done % step == 0 or done == len(futures):
+                    print(f"  {done}/{len(futures)} runs done", flush=True)
         return client.gather(futures)
     finally:
         client.close()
