@@ -79,8 +79,6 @@ pub struct Evaluation {
     pub tangent_diagonal: Vector3<f64>,
     /// Damping coefficients c_x, c_y, c_z (N·s/m), eq. 22.
     pub damping: Vector3<f64>,
-    /// Unbalance force magnitude F_u (N), eq. 23.
-    pub unbalance: f64,
     /// Acceleration (δx'', δy'', δz'') (m/s²), eq. 24–25.
     pub acceleration: Vector3<f64>,
 }
@@ -113,11 +111,22 @@ impl Bearing {
             DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &diag),
         };
         let damping = p.sigma * stiffness;
-        let unbalance = self.unbalance_force(&q, u.omega_s);
-        let (s, c) = theta.sin_cos();
-        let external = Vector3::new(u.force.x + unbalance * s, u.force.y + p.mass * p.g + unbalance * c, u.force.z);
-        let acceleration = (external - f_b - damping.component_mul(&v)) / p.mass;
-        Evaluation { restoring_force: f_b, tangent_diagonal: diag, damping, unbalance, acceleration }
+        let acceleration = self.acceleration(&q, theta, &v, u, &f_b, &damping);
+        Evaluation { restoring_force: f_b, tangent_diagonal: diag, damping, acceleration }
+    }
+
+    /// M·q'' = external force − F_b − C·q' (eq. 24–25), given F_b and the damping coefficients.
+    #[inline]
+    fn acceleration(
+        &self,
+        q: &Vector3<f64>,
+        theta_s: f64,
+        v: &Vector3<f64>,
+        u: &Inputs,
+        f_b: &Vector3<f64>,
+        damping: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        (self.external_force(q, theta_s, u) - f_b - damping.component_mul(v)) / self.params().mass
     }
 
     /// Right-hand side y' = f(t, y) with inputs u(t).
@@ -170,9 +179,9 @@ impl Bearing {
             }
         }
         // ∂a/∂θ_s: the balls' and the waviness' travel with θ_s, and the unbalance's
-        // direction, by a forward difference (one evaluation).
-        // The acceleration at y from the terms already at hand (as `evaluate` forms it).
-        let a = (self.external_force(&q, theta, &u) - f_b - (p.sigma * stiffness).component_mul(&v)) / p.mass;
+        // direction, by a forward difference (one evaluation); the acceleration at y
+        // itself comes from the contact terms just computed.
+        let a = self.acceleration(&q, theta, &v, &u, &f_b, &(p.sigma * stiffness));
         let mut y_theta = *y;
         y_theta[6] += THETA_DIFFERENCE;
         let a_theta = self.evaluate(&y_theta, &u).acceleration;
