@@ -566,86 +566,50 @@ pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     unsafe { with(c, "fmi2CancelStep", |k| k.instance.cancel_step()) }
 }
 
-fn unknown_kind(k: &mut Component, function: &str, kind: fmi2StatusKind) -> Status {
-    k.instance.fail(function, &format!("unknown status kind {kind}"))
+/// The fmi2Get*Status functions: the status kind and the value pointer are checked here,
+/// `$body` asks the instance and gives (status, value to write when OK).
+macro_rules! status_getter {
+    ($fname:ident, $t:ty, |$instance:ident, $kind:ident| $body:expr) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $fname(c: fmi2Component, s: fmi2StatusKind, value: *mut $t) -> fmi2Status {
+            unsafe {
+                with(c, stringify!($fname), |k| {
+                    let Some($kind) = status_kind(s) else {
+                        return k.instance.fail(stringify!($fname), &format!("unknown status kind {s}"));
+                    };
+                    if value.is_null() {
+                        return k.instance.fail(stringify!($fname), "value is NULL");
+                    }
+                    let $instance = &mut k.instance;
+                    let (status, v): (Status, Option<$t>) = $body;
+                    if let (Status::Ok, Some(v)) = (status, v) {
+                        *value = v;
+                    }
+                    status
+                })
+            }
+        }
+    };
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    unsafe {
-        with(c, "fmi2GetStatus", |k| {
-            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetStatus", s) };
-            if value.is_null() {
-                return k.instance.fail("fmi2GetStatus", "value is NULL");
-            }
-            let (status, v) = k.instance.get_status(kind);
-            if status == Status::Ok {
-                *value = to_c(v);
-            }
-            status
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
-    unsafe {
-        with(c, "fmi2GetRealStatus", |k| {
-            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetRealStatus", s) };
-            if value.is_null() {
-                return k.instance.fail("fmi2GetRealStatus", "value is NULL");
-            }
-            let (status, v) = k.instance.get_real_status(kind);
-            if status == Status::Ok {
-                *value = v;
-            }
-            status
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
-    unsafe {
-        with(c, "fmi2GetIntegerStatus", |k| {
-            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetIntegerStatus", s) };
-            if value.is_null() {
-                return k.instance.fail("fmi2GetIntegerStatus", "value is NULL");
-            }
-            k.instance.get_unavailable_status("fmi2GetIntegerStatus", kind)
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
-    unsafe {
-        with(c, "fmi2GetBooleanStatus", |k| {
-            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetBooleanStatus", s) };
-            if value.is_null() {
-                return k.instance.fail("fmi2GetBooleanStatus", "value is NULL");
-            }
-            let (status, v) = k.instance.get_boolean_status(kind);
-            if status == Status::Ok {
-                *value = v as fmi2Boolean;
-            }
-            status
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
-    unsafe {
-        with(c, "fmi2GetStringStatus", |k| {
-            let Some(kind) = status_kind(s) else { return unknown_kind(k, "fmi2GetStringStatus", s) };
-            if value.is_null() {
-                return k.instance.fail("fmi2GetStringStatus", "value is NULL");
-            }
-            k.instance.get_unavailable_status("fmi2GetStringStatus", kind)
-        })
-    }
-}
+status_getter!(fmi2GetStatus, fmi2Status, |instance, kind| {
+    let (status, v) = instance.get_status(kind);
+    (status, Some(to_c(v)))
+});
+status_getter!(fmi2GetRealStatus, fmi2Real, |instance, kind| {
+    let (status, v) = instance.get_real_status(kind);
+    (status, Some(v))
+});
+status_getter!(fmi2GetIntegerStatus, fmi2Integer, |instance, kind| {
+    (instance.get_unavailable_status("fmi2GetIntegerStatus", kind), None)
+});
+status_getter!(fmi2GetBooleanStatus, fmi2Boolean, |instance, kind| {
+    let (status, v) = instance.get_boolean_status(kind);
+    (status, Some(v as fmi2Boolean))
+});
+status_getter!(fmi2GetStringStatus, fmi2String, |instance, kind| {
+    (instance.get_unavailable_status("fmi2GetStringStatus", kind), None)
+});
 
 /// Test-only: makes the next fmi2DoStep of `c` panic inside the model.
 #[cfg(feature = "panic-injection")]
