@@ -185,10 +185,10 @@ impl Bearing {
                 + 2.0 * a0 * (c0 * radial + s0 * axial)
                 + radial * radial
                 + axial * axial;
-            let delta_r = a0 * c0 + radial; // eq. 4
-            let delta_z = a0 * s0 + axial; // eq. 5
-            let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
             if excess > 0.0 {
+                let delta_r = a0 * c0 + radial; // eq. 4
+                let delta_z = a0 * s0 + axial; // eq. 5
+                let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
                 let deformation = excess / (centre_distance + a);
                 visit(&BallState {
                     k,

@@ -18,6 +18,18 @@ pub type State = SVector<f64, N_STATES>;
 /// ∂f/∂y of the state equations.
 pub type Jacobian = SMatrix<f64, N_STATES, N_STATES>;
 
+/// The state equations y' = f(t, y) to first order about one point: what a
+/// linearly implicit step needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Linearization {
+    /// f(t, y).
+    pub f: State,
+    /// ∂f/∂y at (t, y).
+    pub dfdy: Jacobian,
+    /// ∂f/∂t at (t, y).
+    pub dfdt: State,
+}
+
 /// Displacement part of a state.
 pub fn displacement(y: &State) -> Vector3<f64> {
     y.fixed_rows::<3>(0).into_owned()
@@ -136,13 +148,16 @@ impl Bearing {
         State::from_column_slice(&[y[3], y[4], y[5], a.x, a.y, a.z, u.omega_s])
     }
 
-    /// ∂f/∂y and ∂f/∂t at (t, y) for inputs ramping as `ramp`.
+    /// f, ∂f/∂y and ∂f/∂t at (t, y) for inputs ramping as `ramp`.
+    ///
+    /// ∂f/∂y has the shape of a second-order system with a clock: rows of q are
+    /// (0, I, 0), the row of θ_s is zero; only the acceleration rows are computed.
     ///
     /// Analytic in q and q' (tangent stiffness, the damping and its dependence on q,
     /// unbalance), by a forward difference in θ_s. Rosenbrock methods keep their order
     /// only with the exact Jacobian: leaving σ·v·∂diag(K_t)/∂q out cost a factor 12 in
     /// steps at tolerance 1e-8 (σ = 0.0025 s).
-    pub fn jacobian(&self, t: f64, y: &State, ramp: &InputRamp) -> (Jacobian, State) {
+    pub fn linearize(&self, t: f64, y: &State, ramp: &InputRamp) -> Linearization {
         let p = self.params();
         let u = ramp.at(t);
         let q = displacement(y);
@@ -195,7 +210,8 @@ impl Bearing {
         f_t[4] = (ramp.rate.force.y + df_u * c) * inv_m;
         f_t[5] = ramp.rate.force.z * inv_m;
         f_t[6] = ramp.rate.omega_s;
-        (j, f_t)
+        let f = State::from_column_slice(&[v.x, v.y, v.z, a.x, a.y, a.z, u.omega_s]);
+        Linearization { f, dfdy: j, dfdt: f_t }
     }
 
     /// Mechanical energy with constant loads: kinetic + contact − work of load and gravity (J).
@@ -226,8 +242,18 @@ mod tests {
         let b = Bearing::new(BearingParams { sigma: 0.0025, e: 0.02, ..Default::default() });
         let ramp = InputRamp::constant(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 });
         let y = state(Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-3, -2e-3, 3e-4), 0.4);
-        let (j, _) = b.jacobian(0.0, &y, &ramp);
+        let lin = b.linearize(0.0, &y, &ramp);
+        let j = lin.dfdy;
         let u = ramp.at(0.0);
+        let f = b.state_derivative(&y, &u);
+        assert!((lin.f - f).amax() <= 1e-12 * f.amax(), "{} vs {}", lin.f, f);
+        // The shape the solver's structured linear solve relies on.
+        for i in 0..3 {
+            for m in 0..7 {
+                assert_eq!(j[(i, m)], if m == i + 3 { 1.0 } else { 0.0 });
+            }
+        }
+        assert!(j.row(6).iter().all(|&x| x == 0.0));
         for col in 0..6 {
             let h = if col < 3 { 1e-10 } else { 1e-6 };
             let mut yp = y;

@@ -2,22 +2,28 @@
 //! else changes. The bearing's equations reach a solver only through
 //! [`OdeProblem`], so the solvers know nothing of bearings.
 
+mod linear;
 mod rk4;
 mod rosenbrock;
 
+pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rodas4;
 
 use std::fmt;
 
-use crate::bearing::dynamics::{Jacobian, State};
+use crate::bearing::dynamics::{Linearization, State};
 use crate::bearing::{Bearing, InputRamp};
 
-/// y' = f(t, y) with its Jacobian.
+/// y' = f(t, y) with its linearization.
 pub trait OdeProblem {
     fn rhs(&self, t: f64, y: &State) -> State;
-    /// (∂f/∂y, ∂f/∂t) at (t, y).
-    fn jacobian(&self, t: f64, y: &State) -> (Jacobian, State);
+    /// f, ∂f/∂y and ∂f/∂t at (t, y).
+    fn linearize(&self, t: f64, y: &State) -> Linearization;
+    /// What ∂f/∂y always looks like, so that linear solves can use it.
+    fn jacobian_shape(&self) -> JacobianShape {
+        JacobianShape::General
+    }
 }
 
 /// Work counters, accumulated over calls.
@@ -83,8 +89,12 @@ impl OdeProblem for BearingProblem<'_> {
         self.bearing.state_derivative(y, &self.inputs.at(t))
     }
 
-    fn jacobian(&self, t: f64, y: &State) -> (Jacobian, State) {
-        self.bearing.jacobian(t, y, &self.inputs)
+    fn linearize(&self, t: f64, y: &State) -> Linearization {
+        self.bearing.linearize(t, y, &self.inputs)
+    }
+
+    fn jacobian_shape(&self) -> JacobianShape {
+        JacobianShape::SecondOrderWithClock
     }
 }
 
@@ -118,6 +128,7 @@ pub const MAX_STEPS_PER_CALL: u64 = 20_000_000;
 pub(crate) mod test_problems {
     //! Small problems with known solutions, for the solvers' own tests.
     use super::*;
+    use crate::bearing::dynamics::Jacobian;
 
     /// y'' = −ω² y − 2ζω y', in components 0 (position) and 3 (velocity); others decay.
     pub struct Oscillator {
@@ -135,14 +146,14 @@ pub(crate) mod test_problems {
             d[6] = 1.0;
             d
         }
-        fn jacobian(&self, _t: f64, y: &State) -> (Jacobian, State) {
+        fn linearize(&self, t: f64, y: &State) -> Linearization {
             let mut j = Jacobian::zeros();
             j[(0, 3)] = 1.0;
             j[(3, 0)] = -self.omega * self.omega;
             j[(3, 3)] = -2.0 * self.zeta * self.omega;
             j[(1, 1)] = -self.stiff_rate;
             j[(1, 6)] = -self.stiff_rate * y[6].sin();
-            (j, State::zeros())
+            Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
         }
     }
 

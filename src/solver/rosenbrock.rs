@@ -9,12 +9,12 @@
 //! one 7×7 LU per step and no Newton iteration; stiff accuracy keeps the error
 //! estimate honest when the fast modes are excited (contact onset). In the
 //! lightly damped regime the same method runs accuracy-limited at order 4.
-//! Each step is formed as
+//! Each step is formed as (J, ∂f/∂t and f(t, y) from one linearization)
 //!   (I/(hγ) − J)·k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (c_ij/h)·k_j + h·γ_i·∂f/∂t,
 //!   y_new = y + Σ m_i k_i, error = k_6.
 
-use super::{Integrator, OdeProblem, SolverError, Stats, MAX_STEPS_PER_CALL};
-use crate::bearing::dynamics::{Jacobian, State, N_STATES};
+use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, MAX_STEPS_PER_CALL};
+use crate::bearing::dynamics::{Linearization, State, N_STATES};
 
 const STAGES: usize = 6;
 const GAMMA: f64 = 0.25;
@@ -80,18 +80,16 @@ impl Rodas4 {
         (sum / N_STATES as f64).sqrt()
     }
 
-    /// One attempted step of size h from (t, y), with J and ∂f/∂t at (t, y).
+    /// One attempted step of size h from (t, y), linearized at (t, y).
     fn attempt<P: OdeProblem>(
         problem: &P,
         t: f64,
         y: &State,
         h: f64,
-        jac: &(Jacobian, State),
+        lin: &Linearization,
         stats: &mut Stats,
     ) -> Option<(State, State)> {
-        let (j, f_t) = jac;
-        let w = Jacobian::identity() / (h * GAMMA) - j;
-        let lu = w.lu();
+        let w = ShiftedJacobian::new(1.0 / (h * GAMMA), &lin.dfdy, problem.jacobian_shape());
         let mut k = [State::zeros(); STAGES];
         for i in 0..STAGES {
             let mut yi = *y;
@@ -100,10 +98,15 @@ impl Rodas4 {
                 yi += A[i][jdx] * k[jdx];
                 rhs_extra += (C[i][jdx] / h) * k[jdx];
             }
-            let fi = problem.rhs(t + ALPHA[i] * h, &yi);
-            stats.rhs_evaluations += 1;
-            let rhs = fi + rhs_extra + (h * GAMMA_I[i]) * f_t;
-            k[i] = lu.solve(&rhs)?;
+            // The first stage is at (t, y) itself, which the linearization has evaluated.
+            let fi = if i == 0 {
+                lin.f
+            } else {
+                stats.rhs_evaluations += 1;
+                problem.rhs(t + ALPHA[i] * h, &yi)
+            };
+            let rhs = fi + rhs_extra + (h * GAMMA_I[i]) * lin.dfdt;
+            k[i] = w.solve(&rhs)?;
         }
         let mut y_new = *y;
         for i in 0..STAGES {
@@ -127,7 +130,7 @@ impl Integrator for Rodas4 {
         }
         let mut steps = 0u64;
         let mut rejected_before = false;
-        let mut jac: Option<(Jacobian, State)> = None;
+        let mut linearization: Option<Linearization> = None;
         while *t < t_end {
             let remaining = t_end - *t;
             let planned = self.next_step.min(self.max_step);
@@ -140,11 +143,14 @@ impl Integrator for Rodas4 {
                 return Err(SolverError::TooManySteps { t: *t, steps });
             }
             steps += 1;
-            let jacobian = jac.get_or_insert_with(|| {
+            // One linearization per step, kept for the retries of a rejected one; it
+            // includes f(t, y), counted as a right-hand-side evaluation.
+            let lin = linearization.get_or_insert_with(|| {
                 stats.jacobian_evaluations += 1;
-                problem.jacobian(*t, y)
+                stats.rhs_evaluations += 1;
+                problem.linearize(*t, y)
             });
-            let outcome = Self::attempt(problem, *t, y, h, jacobian, stats);
+            let outcome = Self::attempt(problem, *t, y, h, lin, stats);
             let (y_new, err) = match outcome {
                 Some((y_new, err)) if y_new.iter().all(|v| v.is_finite()) => (y_new, err),
                 _ => {
@@ -180,7 +186,7 @@ impl Integrator for Rodas4 {
                 *y = y_new;
                 *t = if h == remaining { t_end } else { *t + h };
                 stats.accepted_steps += 1;
-                jac = None;
+                linearization = None;
                 // A step cut short to land on t_end says nothing against the planned size.
                 self.next_step = if h < planned { planned.max(h * factor) } else { h * factor };
             } else {

@@ -1,0 +1,135 @@
+//! Solves with W = α·I − J, the matrix of every stage of a linearly implicit
+//! method (α = 1/(h·γ)).
+//!
+//! A second-order system written in first-order form, y = (q, v, θ) with
+//! q' = v and a clock θ whose rate does not depend on y, has
+//!
+//! ```text
+//!     J = | 0  I  0 |        W x = r  ⇔   x_θ = r_θ / α
+//!         | A  B  c |                      (α·I − B − A/α) x_v = r_v + c·x_θ + A·r_q/α
+//!         | 0  0  0 |                      x_q = (r_q + x_v) / α
+//! ```
+//!
+//! so one 3×3 factorization replaces the 7×7 one.
+
+use nalgebra::{Matrix3, Vector3, LU, U3, U7};
+
+use crate::bearing::dynamics::{Jacobian, State};
+
+/// What ∂f/∂y always looks like.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JacobianShape {
+    /// No known structure.
+    General,
+    /// y = (q, v, θ), q, v ∈ ℝ³: the rows of q are (0, I, 0) and the row of θ is zero.
+    SecondOrderWithClock,
+}
+
+/// W = α·I − J, factorized once per step and solved once per stage.
+#[derive(Clone, Debug)]
+pub enum ShiftedJacobian {
+    General(LU<f64, U7, U7>),
+    SecondOrderWithClock {
+        alpha: f64,
+        /// ∂v'/∂q.
+        a: Matrix3<f64>,
+        /// ∂v'/∂θ.
+        c: Vector3<f64>,
+        /// α·I − B − A/α with B = ∂v'/∂v.
+        schur: LU<f64, U3, U3>,
+    },
+}
+
+impl ShiftedJacobian {
+    pub fn new(alpha: f64, j: &Jacobian, shape: JacobianShape) -> Self {
+        match shape {
+            JacobianShape::General => ShiftedJacobian::General((Jacobian::identity() * alpha - j).lu()),
+            JacobianShape::SecondOrderWithClock => {
+                debug_assert!(has_second_order_shape(j), "Jacobian without the shape it claims: {j}");
+                let a: Matrix3<f64> = j.fixed_view::<3, 3>(3, 0).into_owned();
+                let b: Matrix3<f64> = j.fixed_view::<3, 3>(3, 3).into_owned();
+                let c: Vector3<f64> = j.fixed_view::<3, 1>(3, 6).into_owned();
+                let schur = (Matrix3::identity() * alpha - b - a / alpha).lu();
+                ShiftedJacobian::SecondOrderWithClock { alpha, a, c, schur }
+            }
+        }
+    }
+
+    /// x with W·x = r; `None` when W is singular.
+    #[inline]
+    pub fn solve(&self, r: &State) -> Option<State> {
+        match self {
+            ShiftedJacobian::General(lu) => lu.solve(r),
+            ShiftedJacobian::SecondOrderWithClock { alpha, a, c, schur } => {
+                let r_q: Vector3<f64> = r.fixed_rows::<3>(0).into_owned();
+                let r_v: Vector3<f64> = r.fixed_rows::<3>(3).into_owned();
+                let x_theta = r[6] / alpha;
+                let x_v = schur.solve(&(r_v + c * x_theta + a * r_q / *alpha))?;
+                let x_q = (r_q + x_v) / *alpha;
+                Some(State::from_column_slice(&[x_q.x, x_q.y, x_q.z, x_v.x, x_v.y, x_v.z, x_theta]))
+            }
+        }
+    }
+}
+
+fn has_second_order_shape(j: &Jacobian) -> bool {
+    (0..3).all(|i| (0..7).all(|m| j[(i, m)] == if m == i + 3 { 1.0 } else { 0.0 })) && j.row(6).iter().all(|&x| x == 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn second_order_jacobian(seed: u64) -> Jacobian {
+        let mut j = Jacobian::zeros();
+        let mut x = seed;
+        let mut next = || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for i in 0..3 {
+            j[(i, i + 3)] = 1.0;
+            for m in 3..7 {
+                j[(i + 3, m - 3)] = -1e8 * next();
+                j[(i + 3, m)] = 1e4 * next();
+            }
+        }
+        j
+    }
+
+    #[test]
+    fn the_structured_solve_agrees_with_a_full_lu() {
+        for seed in 0..50 {
+            let j = second_order_jacobian(seed);
+            for alpha in [1e2, 4e4, 4e7] {
+                let r = State::from_fn(|i, _| (i as f64 + 1.0) * if i < 3 { 1e-6 } else { 1.0 });
+                let full = ShiftedJacobian::new(alpha, &j, JacobianShape::General).solve(&r).unwrap();
+                let fast = ShiftedJacobian::new(alpha, &j, JacobianShape::SecondOrderWithClock).solve(&r).unwrap();
+                let w = Jacobian::identity() * alpha - j;
+                // The structured solve satisfies W·x = r to rounding, row by row ...
+                let residual = w * fast - r;
+                let scale = w.abs() * fast.abs() + r.abs();
+                for i in 0..7 {
+                    assert!(residual[i].abs() <= 1e-12 * scale[i], "seed {seed} α {alpha} row {i}: {residual}");
+                }
+                // ... and agrees normwise with partial-pivoting LU of the whole matrix.
+                assert!((full - fast).amax() <= 1e-9 * fast.amax(), "seed {seed} α {alpha}: {full} vs {fast}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_singular_matrix_gives_none() {
+        // α·I − B − A/α = 0 for B = α·I/2, A = α²·I/2.
+        let alpha = 10.0;
+        let mut j = Jacobian::zeros();
+        for i in 0..3 {
+            j[(i, i + 3)] = 1.0;
+            j[(i + 3, i)] = alpha * alpha / 2.0;
+            j[(i + 3, i + 3)] = alpha / 2.0;
+        }
+        let r = State::repeat(1.0);
+        assert!(ShiftedJacobian::new(alpha, &j, JacobianShape::SecondOrderWithClock).solve(&r).is_none());
+        assert!(ShiftedJacobian::new(alpha, &j, JacobianShape::General).solve(&r).is_none());
+    }
+}
