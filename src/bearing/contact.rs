@@ -65,6 +65,24 @@ struct BallState {
     centre_distance: f64,
     /// Contact deformation δ_ij > 0 (only loaded balls are visited).
     deformation: f64,
+    /// ∂(A − A0)/∂θ_s: how fast the waviness under the ball changes with the shaft angle.
+    reduction_rate: f64,
+}
+
+/// F_b and its derivatives at one configuration: what the Jacobian of the equations of
+/// motion needs (see [`Bearing::contact_jacobian`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactJacobian {
+    /// F_b (eq. 13).
+    pub force: Vector3<f64>,
+    /// K_t = ∂F_b/∂q.
+    pub tangent: Matrix3<f64>,
+    /// `[(k, m)]` = ∂K_t,kk/∂q_m.
+    pub diagonal_by_displacement: Matrix3<f64>,
+    /// ∂F_b/∂θ_s.
+    pub force_by_angle: Vector3<f64>,
+    /// ∂K_t,kk/∂θ_s.
+    pub diagonal_by_angle: Vector3<f64>,
 }
 
 /// The bearing: parameters plus everything derived from them once.
@@ -190,6 +208,17 @@ impl Bearing {
                 let delta_z = a0 * s0 + axial; // eq. 5
                 let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
                 let deformation = excess / (centre_distance + a);
+                // The inner race turns with the shaft relative to the cage, the outer one
+                // stands still: d(ψ − θ_s)/dθ_s = ω_c/ω_s − 1 and dψ/dθ_s = ω_c/ω_s.
+                let mut reduction_rate = 0.0;
+                if inner {
+                    let cos_w = cos_pi * o.cos_inner - sin_pi * o.sin_inner;
+                    reduction_rate += p.p_irw * p.n_irw as f64 * (self.cage_ratio - 1.0) * cos_w;
+                }
+                if outer {
+                    let cos_w = cos_po * o.cos_outer - sin_po * o.sin_outer;
+                    reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
+                }
                 visit(&BallState {
                     k,
                     sin_psi,
@@ -199,6 +228,7 @@ impl Bearing {
                     delta_z,
                     centre_distance,
                     deformation,
+                    reduction_rate,
                 });
             }
         }
@@ -271,39 +301,65 @@ impl Bearing {
         (f, k_t)
     }
 
-    /// F_b, the tangent stiffness ∂F_b/∂q and the derivative of its diagonal,
-    /// `D[(k, m)] = ∂(∂F_bk/∂q_k)/∂q_m`, which the Jacobian of the tangent damping needs.
+    /// F_b, K_t = ∂F_b/∂q, and the derivatives of F_b and of diag(K_t) in θ_s and of
+    /// diag(K_t) in q, which the Jacobian of the tangent damping needs.
     ///
-    /// With h' = dh/dA_ij = 0.75·K/(√δ·A_ij²) − 3h/A_ij,
-    /// ∂D_k/∂q_m = Σ h·d_m·J_kk + (h'/A_ij)·d_m·d_k² + 2h·d_k·J_km. The 1/√δ of a ball
-    /// that only just touches is capped at δ = [`JACOBIAN_MIN_DEFORMATION`]: a Jacobian
-    /// needs the trend, not the singularity.
-    pub fn restoring_force_tangent_and_its_diagonal_derivative(
-        &self,
-        q: &Vector3<f64>,
-        theta_s: f64,
-    ) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
-        let mut f = Vector3::zeros();
-        let mut k_t = Matrix3::zeros();
-        let mut dd = Matrix3::zeros();
+    /// Per ball, with g = Q/A_ij, h = (dQ/dδ − g)/A_ij², d = (δr sin ψ, δr cos ψ, (−1)^i δz)
+    /// and J = ∂d/∂q (J_kk = sin²ψ, cos²ψ, 1): F = g·d, K_t = g·J + h·d dᵀ, and every
+    /// derivative goes through A_ij: ∂g = h·A_ij·∂A_ij, ∂h = h'·∂A_ij with
+    /// h' = dh/dA_ij = 0.75·K/(√δ·A_ij²) − 3h/A_ij. In q, ∂A_ij/∂q_m = d_m/A_ij, so
+    /// ∂K_t,kk/∂q_m = Σ h·d_m·J_kk + (h'/A_ij)·d_m·d_k² + 2h·d_k·J_km. In θ_s the ball
+    /// moves on at dψ/dθ_s = ω_c/ω_s and the waviness under it changes (`reduction_rate`).
+    /// The 1/√δ of a ball that only just touches is capped at δ =
+    /// [`JACOBIAN_MIN_DEFORMATION`]: a Jacobian needs the trend, not the singularity.
+    pub fn contact_jacobian(&self, q: &Vector3<f64>, theta_s: f64) -> ContactJacobian {
+        let mut out = ContactJacobian {
+            force: Vector3::zeros(),
+            tangent: Matrix3::zeros(),
+            diagonal_by_displacement: Matrix3::zeros(),
+            force_by_angle: Vector3::zeros(),
+            diagonal_by_angle: Vector3::zeros(),
+        };
         let k = self.params.k_contact;
+        let (c0, s0) = (self.cos_alpha_0, self.sin_alpha_0);
+        let rate = self.cage_ratio;
         self.for_each_loaded_ball(q, theta_s, |b| {
             let (g, h, d) = self.stiffness_terms(b);
-            let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
-            let mut j = e_r * e_r.transpose();
-            j[(2, 2)] = 1.0;
-            f += g * d;
-            k_t += g * j + h * (d * d.transpose());
+            let (s, c) = (b.sin_psi, b.cos_psi);
+            let j_diag = Vector3::new(s * s, c * c, 1.0);
+            let j = Matrix3::new(s * s, s * c, 0.0, s * c, c * c, 0.0, 0.0, 0.0, 1.0);
+            out.force += g * d;
+            out.tangent += g * j + h * (d * d.transpose());
             let root = b.deformation.max(JACOBIAN_MIN_DEFORMATION).sqrt();
-            let inv_a = 1.0 / b.centre_distance;
-            let h_prime = 0.75 * k / (root * b.centre_distance * b.centre_distance) - 3.0 * h * inv_a;
+            let a_ij = b.centre_distance;
+            let inv_a = 1.0 / a_ij;
+            let h_prime = 0.75 * k / (root * a_ij * a_ij) - 3.0 * h * inv_a;
             for kk in 0..3 {
                 for m in 0..3 {
-                    dd[(kk, m)] += h * d[m] * j[(kk, kk)] + h_prime * inv_a * d[m] * d[kk] * d[kk] + 2.0 * h * d[kk] * j[(kk, m)];
+                    out.diagonal_by_displacement[(kk, m)] +=
+                        h * d[m] * j[(kk, kk)] + h_prime * inv_a * d[m] * d[kk] * d[kk] + 2.0 * h * d[kk] * j[(kk, m)];
                 }
             }
+            // θ_s: δr, δz and ψ move; A_ij follows.
+            let radial_rate = rate * (q.x * c - q.y * s);
+            let delta_r_rate = radial_rate - b.reduction_rate * c0;
+            let delta_z_rate = -b.reduction_rate * s0;
+            let a_rate = (b.delta_r * delta_r_rate + b.delta_z * delta_z_rate) * inv_a;
+            let g_rate = h * a_ij * a_rate;
+            let h_rate = h_prime * a_rate;
+            let d_rate = Vector3::new(
+                delta_r_rate * s + b.delta_r * rate * c,
+                delta_r_rate * c - b.delta_r * rate * s,
+                b.row_sign * delta_z_rate,
+            );
+            let j_rate = Vector3::new(2.0 * s * c * rate, -2.0 * s * c * rate, 0.0);
+            out.force_by_angle += g_rate * d + g * d_rate;
+            for kk in 0..3 {
+                out.diagonal_by_angle[kk] +=
+                    g_rate * j_diag[kk] + g * j_rate[kk] + h_rate * d[kk] * d[kk] + 2.0 * h * d[kk] * d_rate[kk];
+            }
         });
-        (f, k_t, dd)
+        out
     }
 
     /// Tangent stiffness ∂F_b/∂q (N/m), 3×3.
@@ -383,8 +439,10 @@ impl Bearing {
 }
 
 /// Smallest deformation (m) whose δ^-1/2 enters the Jacobian (see
-/// [`Bearing::restoring_force_tangent_and_its_diagonal_derivative`]).
-pub const JACOBIAN_MIN_DEFORMATION: f64 = 1e-8;
+/// [`Bearing::contact_jacobian`]). Measured on the benchmark cases: 1e-8 m cost 25 % more
+/// steps once the θ_s column was analytic (a ball just entering contact matters), and
+/// below 1e-10 m nothing changes.
+pub const JACOBIAN_MIN_DEFORMATION: f64 = 1e-10;
 
 /// Below this |q_k| (m) the secant difference quotient is replaced by the tangent diagonal,
 /// its limit: the quotient of two nearly equal forces would carry only rounding noise.

@@ -153,24 +153,26 @@ impl Bearing {
     /// ∂f/∂y has the shape of a second-order system with a clock: rows of q are
     /// (0, I, 0), the row of θ_s is zero; only the acceleration rows are computed.
     ///
-    /// Analytic in q and q' (tangent stiffness, the damping and its dependence on q,
-    /// unbalance), by a forward difference in θ_s. Rosenbrock methods keep their order
-    /// only with the exact Jacobian: leaving σ·v·∂diag(K_t)/∂q out cost a factor 12 in
-    /// steps at tolerance 1e-8 (σ = 0.0025 s).
+    /// Analytic (tangent stiffness, the damping and its dependence on q and θ_s,
+    /// unbalance; [`Bearing::contact_jacobian`]); with the secant damping law the θ_s
+    /// column is a forward difference. Rosenbrock methods keep their order only with the
+    /// exact Jacobian: leaving σ·v·∂diag(K_t)/∂q out cost a factor 12 in steps at
+    /// tolerance 1e-8 (σ = 0.0025 s).
     pub fn linearize(&self, t: f64, y: &State, ramp: &InputRamp) -> Linearization {
         let p = self.params();
         let u = ramp.at(t);
         let q = displacement(y);
         let theta = shaft_angle(y);
         let v = velocity(y);
-        let (f_b, k_t, diagonal_derivative) = self.restoring_force_tangent_and_its_diagonal_derivative(&q, theta);
+        let contact = self.contact_jacobian(&q, theta);
+        let (f_b, k_t) = (contact.force, contact.tangent);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => k_t.diagonal(),
             DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &k_t.diagonal()),
         };
         // ∂(c_k·v_k)/∂q_m = σ·v_k·∂D_k/∂q_m for the tangent law (the secant law leaves it out).
         let damping_derivative = match p.damping_law {
-            DampingLaw::Tangent => diagonal_derivative,
+            DampingLaw::Tangent => contact.diagonal_by_displacement,
             DampingLaw::Secant => nalgebra::Matrix3::zeros(),
         };
         let inv_m = 1.0 / p.mass;
@@ -193,15 +195,25 @@ impl Bearing {
                 j[(4, m)] += w2 * dr * c;
             }
         }
-        // ∂a/∂θ_s: the balls' and the waviness' travel with θ_s, and the unbalance's
-        // direction, by a forward difference (one evaluation); the acceleration at y
-        // itself comes from the contact terms just computed.
+        // ∂a/∂θ_s: the balls and the waviness travel with θ_s, and the unbalance turns.
         let a = self.acceleration(&q, theta, &v, &u, &f_b, &(p.sigma * stiffness));
-        let mut y_theta = *y;
-        y_theta[6] += THETA_DIFFERENCE;
-        let a_theta = self.evaluate(&y_theta, &u).acceleration;
-        for i in 0..3 {
-            j[(3 + i, 6)] = (a_theta[i] - a[i]) / THETA_DIFFERENCE;
+        match p.damping_law {
+            DampingLaw::Tangent => {
+                let f_u = self.unbalance_force(&q, u.omega_s);
+                let external = Vector3::new(f_u * c, -f_u * s, 0.0);
+                let by_angle = (external - contact.force_by_angle
+                    - p.sigma * contact.diagonal_by_angle.component_mul(&v))
+                    * inv_m;
+                j.fixed_view_mut::<3, 1>(3, 6).copy_from(&by_angle);
+            }
+            DampingLaw::Secant => {
+                let mut y_theta = *y;
+                y_theta[6] += THETA_DIFFERENCE;
+                let a_theta = self.evaluate(&y_theta, &u).acceleration;
+                for i in 0..3 {
+                    j[(3 + i, 6)] = (a_theta[i] - a[i]) / THETA_DIFFERENCE;
+                }
+            }
         }
         // ∂f/∂t through the input ramp.
         let df_u = 2.0 * p.mass * (p.e + r) * u.omega_s * ramp.rate.omega_s;
@@ -238,33 +250,60 @@ mod tests {
     }
 
     #[test]
-    fn jacobian_matches_differences_in_q_and_v() {
-        let b = Bearing::new(BearingParams { sigma: 0.0025, e: 0.02, ..Default::default() });
+    fn jacobian_matches_central_differences() {
+        let smooth = BearingParams { sigma: 0.0025, e: 0.02, ..Default::default() };
+        let wavy = [
+            smooth.clone(),
+            BearingParams { p_irw: 2e-6, n_irw: 7, theta0_irw: 0.3, ..smooth.clone() },
+            BearingParams { p_orw: 1.5e-6, n_orw: 9, theta0_orw: -0.2, ..smooth.clone() },
+            BearingParams { p_irw: 1e-6, n_irw: 5, p_orw: 1e-6, n_orw: 11, sigma: 2.5e-5, ..smooth },
+        ];
+        for params in wavy {
+            let b = Bearing::new(params.clone());
+            for theta in [0.4, 2.1, 5.3] {
+                check_jacobian(&b, theta).unwrap_or_else(|e| panic!("{params:?} θ_s = {theta}: {e}"));
+            }
+        }
+    }
+
+    fn check_jacobian(b: &Bearing, theta: f64) -> Result<(), String> {
         let ramp = InputRamp::constant(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 });
-        let y = state(Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-3, -2e-3, 3e-4), 0.4);
+        let y = state(Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-3, -2e-3, 3e-4), theta);
         let lin = b.linearize(0.0, &y, &ramp);
         let j = lin.dfdy;
         let u = ramp.at(0.0);
         let f = b.state_derivative(&y, &u);
-        assert!((lin.f - f).amax() <= 1e-12 * f.amax(), "{} vs {}", lin.f, f);
+        if (lin.f - f).amax() > 1e-12 * f.amax() {
+            return Err(format!("f {} vs {}", lin.f, f));
+        }
         // The shape the solver's structured linear solve relies on.
         for i in 0..3 {
             for m in 0..7 {
-                assert_eq!(j[(i, m)], if m == i + 3 { 1.0 } else { 0.0 });
+                if j[(i, m)] != if m == i + 3 { 1.0 } else { 0.0 } {
+                    return Err(format!("J[{i},{m}] = {}", j[(i, m)]));
+                }
             }
         }
-        assert!(j.row(6).iter().all(|&x| x == 0.0));
-        for col in 0..6 {
-            let h = if col < 3 { 1e-10 } else { 1e-6 };
+        if j.row(6).iter().any(|&x| x != 0.0) {
+            return Err("row of θ_s not zero".into());
+        }
+        for col in 0..7 {
+            let h = match col {
+                0..=2 => 1e-10,
+                _ => 1e-6,
+            };
             let mut yp = y;
             let mut ym = y;
             yp[col] += h;
             ym[col] -= h;
             let fd = (b.state_derivative(&yp, &u) - b.state_derivative(&ym, &u)) / (2.0 * h);
+            let scale = j.column(col).amax().max(1.0);
             for row in 0..7 {
-                let scale = j.column(col).amax().max(1.0);
-                assert!((j[(row, col)] - fd[row]).abs() <= 1e-6 * scale, "J[{row},{col}] {} vs {}", j[(row, col)], fd[row]);
+                if (j[(row, col)] - fd[row]).abs() > 1e-6 * scale {
+                    return Err(format!("J[{row},{col}] {} vs {}", j[(row, col)], fd[row]));
+                }
             }
         }
+        Ok(())
     }
 }

@@ -10,7 +10,7 @@ pub mod dynamics;
 pub mod equilibrium;
 pub mod params;
 
-pub use contact::{BallContact, Bearing, ContactSummary};
+pub use contact::{BallContact, Bearing, ContactJacobian, ContactSummary};
 pub use dynamics::{Evaluation, InputRamp, Inputs, State};
 pub use equilibrium::Equilibrium;
 pub use params::{BearingError, BearingParams, DampingLaw};

@@ -10,9 +10,9 @@
 //!         | 0  0  0 |                      x_q = (r_q + x_v) / α
 //! ```
 //!
-//! so one 3×3 factorization replaces the 7×7 one.
+//! so one 3×3 inverse replaces the 7×7 factorization.
 
-use nalgebra::{Matrix3, Vector3, LU, U3, U7};
+use nalgebra::{Matrix3, Vector3, LU, U7};
 
 use crate::bearing::dynamics::{Jacobian, State};
 
@@ -30,13 +30,15 @@ pub enum JacobianShape {
 pub enum ShiftedJacobian {
     General(LU<f64, U7, U7>),
     SecondOrderWithClock {
-        alpha: f64,
+        /// 1/α.
+        inv_alpha: f64,
         /// ∂v'/∂q.
         a: Matrix3<f64>,
         /// ∂v'/∂θ.
         c: Vector3<f64>,
-        /// α·I − B − A/α with B = ∂v'/∂v.
-        schur: LU<f64, U3, U3>,
+        /// (α·I − B − A/α)⁻¹ with B = ∂v'/∂v, in closed form: a 3×3 inverse costs less
+        /// than its LU and the six solves after it.
+        schur_inverse: Matrix3<f64>,
     },
 }
 
@@ -49,8 +51,10 @@ impl ShiftedJacobian {
                 let a: Matrix3<f64> = j.fixed_view::<3, 3>(3, 0).into_owned();
                 let b: Matrix3<f64> = j.fixed_view::<3, 3>(3, 3).into_owned();
                 let c: Vector3<f64> = j.fixed_view::<3, 1>(3, 6).into_owned();
-                let schur = (Matrix3::identity() * alpha - b - a / alpha).lu();
-                ShiftedJacobian::SecondOrderWithClock { alpha, a, c, schur }
+                let schur = Matrix3::identity() * alpha - b - a / alpha;
+                // A singular W is reported by `solve`, as the general LU does.
+                let schur_inverse = schur.try_inverse().unwrap_or(Matrix3::from_element(f64::NAN));
+                ShiftedJacobian::SecondOrderWithClock { inv_alpha: 1.0 / alpha, a, c, schur_inverse }
             }
         }
     }
@@ -60,12 +64,15 @@ impl ShiftedJacobian {
     pub fn solve(&self, r: &State) -> Option<State> {
         match self {
             ShiftedJacobian::General(lu) => lu.solve(r),
-            ShiftedJacobian::SecondOrderWithClock { alpha, a, c, schur } => {
+            ShiftedJacobian::SecondOrderWithClock { inv_alpha, a, c, schur_inverse } => {
+                if schur_inverse[(0, 0)].is_nan() {
+                    return None;
+                }
                 let r_q: Vector3<f64> = r.fixed_rows::<3>(0).into_owned();
                 let r_v: Vector3<f64> = r.fixed_rows::<3>(3).into_owned();
-                let x_theta = r[6] / alpha;
-                let x_v = schur.solve(&(r_v + c * x_theta + a * r_q / *alpha))?;
-                let x_q = (r_q + x_v) / *alpha;
+                let x_theta = r[6] * inv_alpha;
+                let x_v = schur_inverse * (r_v + c * x_theta + a * (r_q * *inv_alpha));
+                let x_q = (r_q + x_v) * *inv_alpha;
                 Some(State::from_column_slice(&[x_q.x, x_q.y, x_q.z, x_v.x, x_v.y, x_v.z, x_theta]))
             }
         }
