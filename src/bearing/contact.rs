@@ -136,6 +136,11 @@ impl Bearing {
         &self.params
     }
 
+    /// Number of balls, both rows.
+    pub fn ball_count(&self) -> usize {
+        self.offsets.len()
+    }
+
     /// Unloaded centre distance A (m), eq. 3.
     pub fn centre_distance(&self) -> f64 {
         self.centre_distance
@@ -163,7 +168,37 @@ impl Bearing {
 
     /// Visits every loaded ball at displacement `q` and shaft angle `theta_s`.
     #[inline(always)]
-    fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, mut visit: impl FnMut(&BallState)) {
+    fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, visit: impl FnMut(&BallState)) {
+        self.sweep(q, theta_s, |_, excess| excess > 0.0, visit);
+    }
+
+    /// The contact function A_ij² − A² of every ball (> 0: loaded), into `out[k]`:
+    /// where it changes sign the equations of motion stop being smooth.
+    pub fn contact_functions(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
+        debug_assert_eq!(out.len(), self.offsets.len());
+        self.sweep(
+            q,
+            theta_s,
+            |k, excess| {
+                if let Some(slot) = out.get_mut(k) {
+                    *slot = excess;
+                }
+                false
+            },
+            |_| {},
+        );
+    }
+
+    /// The geometry of every ball: `each(k, A_ij² − A²)` for all of them, and `visit` for
+    /// those where `each` returns true, which must be loaded ones.
+    #[inline(always)]
+    fn sweep(
+        &self,
+        q: &Vector3<f64>,
+        theta_s: f64,
+        mut each: impl FnMut(usize, f64) -> bool,
+        mut visit: impl FnMut(&BallState),
+    ) {
         let p = &self.params;
         let a = self.centre_distance;
         let psi_c = self.cage_angle(theta_s);
@@ -203,7 +238,7 @@ impl Bearing {
                 + 2.0 * a0 * (c0 * radial + s0 * axial)
                 + radial * radial
                 + axial * axial;
-            if excess > 0.0 {
+            if each(k, excess) && excess > 0.0 {
                 let delta_r = a0 * c0 + radial; // eq. 4
                 let delta_z = a0 * s0 + axial; // eq. 5
                 let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6

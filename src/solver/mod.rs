@@ -12,7 +12,7 @@ pub use rosenbrock::Rodas4;
 
 use std::fmt;
 
-use crate::bearing::dynamics::{Linearization, State};
+use crate::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
 use crate::bearing::{Bearing, InputRamp};
 
 /// y' = f(t, y) with its linearization.
@@ -24,12 +24,21 @@ pub trait OdeProblem {
     fn jacobian_shape(&self) -> JacobianShape {
         JacobianShape::General
     }
+    /// Where on the straight line from y0 (at t0) to y1 (at t1) f first stops being
+    /// smooth (a switching function changes sign), as a fraction of the way in [0, 1];
+    /// `None` if nowhere. Adaptive solvers end their steps just past such points, so
+    /// that no step carries a kink inside, where its error estimate would not hold.
+    fn first_switch(&self, _t0: f64, _y0: &State, _t1: f64, _y1: &State) -> Option<f64> {
+        None
+    }
 }
 
 /// Work counters, accumulated over calls.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
     pub accepted_steps: u64,
+    /// Steps tried again: too large an error, or a switch inside (see
+    /// [`OdeProblem::first_switch`]).
     pub rejected_steps: u64,
     pub rhs_evaluations: u64,
     pub jacobian_evaluations: u64,
@@ -96,7 +105,28 @@ impl OdeProblem for BearingProblem<'_> {
     fn jacobian_shape(&self) -> JacobianShape {
         JacobianShape::SecondOrderWithClock
     }
+
+    /// A ball coming into or out of contact (Q ∝ δ^1.5 and the tangent damping ∝ δ^0.5).
+    fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
+        let n = self.bearing.ball_count();
+        let mut g0 = [0.0; MAX_BALLS];
+        let mut g1 = [0.0; MAX_BALLS];
+        self.bearing.contact_functions(&displacement(y0), shaft_angle(y0), &mut g0[..n]);
+        self.bearing.contact_functions(&displacement(y1), shaft_angle(y1), &mut g1[..n]);
+        let mut first: Option<f64> = None;
+        for (&a, &b) in g0[..n].iter().zip(&g1[..n]) {
+            if (a > 0.0) != (b > 0.0) {
+                // Linear in between: the contact function moves smoothly with the state.
+                let at = (a / (a - b)).clamp(0.0, 1.0);
+                first = Some(first.map_or(at, |f| f.min(at)));
+            }
+        }
+        first
+    }
 }
+
+/// Most balls a bearing may have, both rows.
+const MAX_BALLS: usize = 2 * crate::bearing::params::MAX_BALLS_PER_ROW;
 
 /// The integrators the FMU offers, chosen by its `solver` parameter.
 #[derive(Clone, Debug, PartialEq)]
@@ -161,5 +191,31 @@ pub(crate) mod test_problems {
         // y(0) = 1, y'(0) = 0.
         let wd = o.omega * (1.0 - o.zeta * o.zeta).sqrt();
         (-o.zeta * o.omega * t).exp() * ((wd * t).cos() + o.zeta * o.omega / wd * (wd * t).sin())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bearing::dynamics::state;
+    use crate::bearing::{BearingParams, InputRamp, Inputs};
+    use nalgebra::Vector3;
+
+    #[test]
+    fn the_bearing_reports_balls_coming_into_contact() {
+        // No clearance: at q = 0 every ball just touches; moving down 0.1 µm frees the
+        // lower half, moving up 1 µm loads it, a tenth of the way through.
+        let bearing = Bearing::new(BearingParams { n_b: 12, ..Default::default() });
+        let problem = BearingProblem { bearing: &bearing, inputs: InputRamp::constant(Inputs::default()) };
+        let below = state(Vector3::new(0.0, -1e-7, 0.0), Vector3::zeros(), 0.3);
+        let above = state(Vector3::new(0.0, 1e-6, 0.0), Vector3::zeros(), 0.3);
+        let at = problem.first_switch(0.0, &below, 1e-4, &above).expect("balls come into contact");
+        assert!((at - 1.0 / 11.0).abs() < 1e-3, "{at}");
+        // And back out, at the mirrored point.
+        let back = problem.first_switch(0.0, &above, 1e-4, &below).expect("balls leave contact");
+        assert!((back - 10.0 / 11.0).abs() < 1e-3, "{back}");
+        // Moving within the loaded region switches nothing.
+        let further = state(Vector3::new(0.0, 2e-6, 0.0), Vector3::zeros(), 0.3);
+        assert_eq!(problem.first_switch(0.0, &above, 1e-4, &further), None);
     }
 }

@@ -12,6 +12,11 @@
 //! Each step is formed as (J, ∂f/∂t and f(t, y) from one linearization)
 //!   (I/(hγ) − J)·k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (c_ij/h)·k_j + h·γ_i·∂f/∂t,
 //!   y_new = y + Σ m_i k_i, error = k_6.
+//! A step the problem reports a switch inside (a ball coming into or out of
+//! contact) is retried to end just past it: an embedded error estimate assumes a
+//! smooth solution over the step, and across a contact it can miss the error by
+//! orders of magnitude (measured: the worst acceleration error of the stiff
+//! benchmark cases fell from 1e-2 to 1e-3 of its standard deviation).
 
 use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, MAX_STEPS_PER_CALL};
 use crate::bearing::dynamics::{Linearization, State, N_STATES};
@@ -43,6 +48,11 @@ const M: [f64; STAGES] = [1.221224509226641, 6.019134481288629, 12.5370833293208
 const SAFETY: f64 = 0.9;
 const MIN_FACTOR: f64 = 0.2;
 const MAX_FACTOR: f64 = 6.0;
+
+/// A step that crosses a switch (see [`OdeProblem::first_switch`]) is accepted when the
+/// switch lies in its last `SWITCH_TAIL` fraction; otherwise it is retried to end there.
+const SWITCH_TAIL: f64 = 0.02;
+const MAX_SWITCH_RETRIES: u32 = 3;
 
 /// Smallest step (s) before the integration is declared a failure.
 pub const MIN_STEP: f64 = 1e-13;
@@ -130,6 +140,7 @@ impl Integrator for Rodas4 {
         }
         let mut steps = 0u64;
         let mut rejected_before = false;
+        let mut switch_retries = 0;
         let mut linearization: Option<Linearization> = None;
         while *t < t_end {
             let remaining = t_end - *t;
@@ -170,6 +181,20 @@ impl Integrator for Rodas4 {
             // growth right after a rejection.
             let classical = SAFETY * norm.max(1e-10).powf(-0.25);
             if norm <= 1.0 {
+                // A kink inside the step: end the step just past it instead.
+                // A switch at the very start is the step's starting point in all but name;
+                // a switch that keeps moving (a grazing ball) is given up after a few tries.
+                if switch_retries < MAX_SWITCH_RETRIES {
+                    if let Some(at) = problem.first_switch(*t, y, *t + h, &y_new) {
+                        if at > SWITCH_TAIL && at < 1.0 - SWITCH_TAIL {
+                            switch_retries += 1;
+                            stats.rejected_steps += 1;
+                            self.next_step = at * h * (1.0 + 0.5 * SWITCH_TAIL);
+                            continue;
+                        }
+                    }
+                }
+                switch_retries = 0;
                 let mut factor = classical;
                 if self.accepted_step > 0.0 {
                     let predictive = SAFETY * (h / self.accepted_step)
@@ -232,5 +257,53 @@ mod tests {
         // L-stability: the 2e5 1/s root does not limit the step.
         assert!(s1.accepted_steps < 2000, "{s1:?}");
         assert!(s2.rhs_evaluations < s3.rhs_evaluations, "{s2:?} {s3:?}");
+    }
+
+    /// y0' = √(max(t − t_k, 0)): a kink at t_k like a ball coming into contact. Records
+    /// where each step starts.
+    struct Kink {
+        t_k: f64,
+        report: bool,
+        starts: std::cell::RefCell<Vec<f64>>,
+    }
+
+    impl OdeProblem for Kink {
+        fn rhs(&self, _t: f64, y: &State) -> State {
+            let mut d = State::zeros();
+            d[0] = (y[6] - self.t_k).max(0.0).sqrt();
+            d[6] = 1.0;
+            d
+        }
+        fn linearize(&self, t: f64, y: &State) -> Linearization {
+            self.starts.borrow_mut().push(t);
+            let mut j = crate::bearing::dynamics::Jacobian::zeros();
+            if y[6] > self.t_k {
+                j[(0, 6)] = 0.5 / (y[6] - self.t_k).sqrt();
+            }
+            Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
+        }
+        fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
+            let (g0, g1) = (y0[6] - self.t_k, y1[6] - self.t_k);
+            (self.report && (g0 > 0.0) != (g1 > 0.0)).then(|| g0 / (g0 - g1))
+        }
+    }
+
+    #[test]
+    fn steps_end_just_past_a_reported_kink() {
+        for report in [true, false] {
+            let p = Kink { t_k: 0.3718, report, starts: Default::default() };
+            let mut y = State::zeros();
+            let mut t = 0.0;
+            let mut stats = Stats::default();
+            let mut s = Rodas4::new(1e-6, State::repeat(1.0));
+            s.integrate(&p, &mut t, &mut y, 1.0, &mut stats).unwrap();
+            let exact = 2.0 / 3.0 * (1.0 - p.t_k).powf(1.5);
+            assert!((y[0] - exact).abs() <= 1e-5 * exact, "{} vs {exact}", y[0]);
+            // The step over the kink holds it only in its last SWITCH_TAIL.
+            let starts = p.starts.borrow();
+            let over = starts.windows(2).find(|w| w[0] <= p.t_k && w[1] > p.t_k).expect("a step over the kink");
+            let at = (p.t_k - over[0]) / (over[1] - over[0]);
+            assert_eq!(report, at >= 1.0 - SWITCH_TAIL, "kink at {at} of the step {over:?}");
+        }
     }
 }
