@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
 use crate::bearing::{Bearing, BearingError, BearingParams, InputRamp, Inputs, State};
-use crate::solver::{BearingProblem, Integrator, Rk4, Rodas4, Solver, SolverError, Stats};
+use crate::solver::{Bdf, BearingProblem, Integrator, Rk4, Rodas4, Solver, SolverError, Stats};
 
 /// Default relative tolerance of the adaptive integrator.
 pub const DEFAULT_TOLERANCE: f64 = 1e-7;
@@ -33,6 +33,8 @@ pub enum SolverSettings {
     Adaptive { tolerance: f64, max_step: f64 },
     /// Classical RK4 at a fixed largest step (s).
     FixedRk4 { step: f64 },
+    /// Variable-order BDF (NDF), adaptive, relative tolerance and largest step (s).
+    Bdf { tolerance: f64, max_step: f64 },
 }
 
 impl Default for SolverSettings {
@@ -50,6 +52,11 @@ impl SolverSettings {
                 Solver::Rodas4(s)
             }
             SolverSettings::FixedRk4 { step } => Solver::Rk4(Rk4 { step }),
+            SolverSettings::Bdf { tolerance, max_step } => {
+                let mut s = Bdf::new(tolerance, nominal_state(params));
+                s.max_step = max_step;
+                Solver::Bdf(s)
+            }
         }
     }
 }

@@ -88,15 +88,15 @@ fn stepping_getting_and_setting_allocate_nothing() {
     let outputs: Vec<u32> =
         VARIABLES.iter().filter(|v| v.causality == Causality::Output && v.kind == Kind::Real).map(|v| v.vr).collect();
     let mut values = vec![0.0; outputs.len()];
-    for (sigma, p_irw, solver) in [(0.0025, 0.0, 0), (2.5e-5, 2e-6, 0), (0.0025, 2e-6, 1)] {
+    for (sigma, p_irw, solver) in [(0.0025, 0.0, 0), (2.5e-5, 2e-6, 0), (0.0025, 2e-6, 1), (0.0025, 2e-6, 2)] {
         unsafe {
             let c = fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &functions, 0, 0);
             assert!(!c.is_null());
             assert_eq!(fmi2SetReal(c, [vr::SIGMA, vr::E, vr::P_IRW, vr::F_Y, vr::F_Z].as_ptr(), 5, [sigma, 0.02, p_irw, 2000.0, 40.0].as_ptr()), 0);
             if solver == 1 {
                 assert_eq!(fmi2SetReal(c, [vr::RK4_STEP].as_ptr(), 1, [2e-6].as_ptr()), 0);
-                assert_eq!(fmi2SetInteger(c, [vr::SOLVER].as_ptr(), 1, [1].as_ptr()), 0);
             }
+            assert_eq!(fmi2SetInteger(c, [vr::SOLVER].as_ptr(), 1, [solver].as_ptr()), 0);
             assert_eq!(fmi2SetupExperiment(c, 1, 1e-6, 0.0, 0, 0.0), 0);
             assert_eq!(fmi2EnterInitializationMode(c), 0);
             assert_eq!(fmi2ExitInitializationMode(c), 0);
@@ -112,7 +112,7 @@ fn stepping_getting_and_setting_allocate_nothing() {
             let allocations = allocations() - before;
             counting(false);
             assert!(values.iter().all(|v| v.is_finite()));
-            assert_eq!(allocations, 0, "σ = {sigma}, P_irw = {p_irw}: {allocations} heap allocations in 200 set/step/get rounds");
+            assert_eq!(allocations, 0, "σ = {sigma}, P_irw = {p_irw}, solver {solver}: {allocations} heap allocations in 200 set/step/get rounds");
             fmi2FreeInstance(c);
         }
     }

@@ -107,9 +107,18 @@ fn fmu_outputs_equal_the_rust_core() {
 
 #[test]
 fn a_serialized_state_restores_and_continues_identically() {
+    // RODAS4 in the lightly damped regime, the BDF (its history of differences and its
+    // kept Jacobian) in the overdamped one.
+    for (solver, sigma) in [(0, 2.5e-5), (2, 0.0025)] {
+        serialized_state_restores_and_continues_identically(solver, sigma);
+    }
+}
+
+fn serialized_state_restores_and_continues_identically(solver: i32, sigma: f64) {
     let import = import();
     let mut a = import.instantiate_cs("a", false, false).unwrap();
-    a.set_real(&[vr("sigma"), vr("e")], &[2.5e-5, 0.02]).unwrap();
+    a.set_real(&[vr("sigma"), vr("e")], &[sigma, 0.02]).unwrap();
+    a.set_integer(&[vr("solver")], &[solver]).unwrap();
     a.set_real(&[vr("F_y"), vr("F_z"), vr("omega_s")], &[2000.0, 40.0, 50.0]).unwrap();
     a.setup_experiment(None, 0.0, None).unwrap();
     a.enter_initialization_mode().unwrap();
@@ -140,7 +149,7 @@ fn a_serialized_state_restores_and_continues_identically() {
     let restored = b.deserialize_fmu_state(&bytes).unwrap();
     let status: Result<_, _> = b.set_fmu_state(&restored).into();
     assert!(status.is_ok(), "fmi2SetFMUstate: {status:?}");
-    assert_eq!(run(&mut b, t), continued, "the restored instance must continue bit for bit");
+    assert_eq!(run(&mut b, t), continued, "solver {solver}: the restored instance must continue bit for bit");
 
     let mut corrupted = bytes.clone();
     corrupted[bytes.len() / 2] ^= 0x40;

@@ -196,13 +196,19 @@ fn adaptive_error_falls_with_tolerance_in_both_regimes() {
         };
         let reference = run(SolverSettings::FixedRk4 { step: if sigma > 1e-3 { 1e-6 } else { 2e-6 } }).0;
         let scale = reference.amax();
-        let mut last = f64::INFINITY;
-        for tol in [1e-4, 1e-6, 1e-8] {
-            let (q, work) = run(SolverSettings::Adaptive { tolerance: tol, max_step: f64::INFINITY });
-            let err = (q - reference).amax() / scale;
-            assert!(err < last, "σ = {sigma}: tolerance {tol} gave error {err:e}, not below {last:e}");
-            assert!(err < 100.0 * tol, "σ = {sigma}: tolerance {tol} gave error {err:e} ({work} evaluations)");
-            last = err;
+        for method in ["RODAS4", "BDF"] {
+            let mut last = f64::INFINITY;
+            for tol in [1e-4, 1e-6, 1e-8] {
+                let settings = match method {
+                    "RODAS4" => SolverSettings::Adaptive { tolerance: tol, max_step: f64::INFINITY },
+                    _ => SolverSettings::Bdf { tolerance: tol, max_step: f64::INFINITY },
+                };
+                let (q, work) = run(settings);
+                let err = (q - reference).amax() / scale;
+                assert!(err < last, "{method}, σ = {sigma}: tolerance {tol} gave error {err:e}, not below {last:e}");
+                assert!(err < 100.0 * tol, "{method}, σ = {sigma}: tolerance {tol} gave error {err:e} ({work} evaluations)");
+                last = err;
+            }
         }
     }
 }

@@ -121,6 +121,10 @@ impl Config {
     fn solver_settings(&self) -> SolverSettings {
         match self.solver_kind {
             1 => SolverSettings::FixedRk4 { step: self.rk4_step },
+            2 => SolverSettings::Bdf {
+                tolerance: self.tolerance.unwrap_or(DEFAULT_TOLERANCE),
+                max_step: self.max_step,
+            },
             _ => SolverSettings::Adaptive {
                 tolerance: self.tolerance.unwrap_or(DEFAULT_TOLERANCE),
                 max_step: self.max_step,
@@ -900,7 +904,7 @@ impl Instance {
             return bad("it was captured in the fatal state");
         }
         let c = &state.config;
-        if !(0..=1).contains(&c.solver_kind) {
+        if !(0..=2).contains(&c.solver_kind) {
             return bad("unknown solver");
         }
         let finite_inputs = |u: &Inputs| u.force.iter().all(|x| x.is_finite()) && u.omega_s.is_finite();

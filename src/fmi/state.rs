@@ -17,7 +17,7 @@
 
 use crate::bearing::{BearingParams, DampingLaw, InputRamp, Inputs, State};
 use crate::simulation::Snapshot;
-use crate::solver::{Rk4, Rodas4, Solver, Stats};
+use crate::solver::{Bdf, Rk4, Rodas4, Solver, Stats, BDF_MAX_ORDER};
 
 use super::instance::{Config, Phase};
 use super::variables::GUID;
@@ -226,6 +226,22 @@ impl FmuState {
                         e.u8(1);
                         e.f64(r.step);
                     }
+                    Solver::Bdf(b) => {
+                        e.u8(2);
+                        e.f64(b.rtol);
+                        e.state(&b.atol);
+                        e.f64(b.max_step);
+                        for row in &b.differences {
+                            e.state(row);
+                        }
+                        e.u64(b.order as u64);
+                        e.f64(b.h);
+                        e.u64(b.equal_steps as u64);
+                        for column in b.jacobian.column_iter() {
+                            e.state(&column.into_owned());
+                        }
+                        e.u8(b.jacobian_is_current as u8);
+                    }
                 }
                 for v in [s.stats.accepted_steps, s.stats.rejected_steps, s.stats.rhs_evaluations, s.stats.jacobian_evaluations] {
                     e.u64(v);
@@ -303,6 +319,30 @@ impl FmuState {
                         accepted_error: d.f64()?,
                     }),
                     1 => Solver::Rk4(Rk4 { step: d.f64()? }),
+                    2 => {
+                        let mut b = Bdf::new(d.f64()?, State::zeros());
+                        b.atol = d.state()?;
+                        b.max_step = d.f64()?;
+                        for row in b.differences.iter_mut() {
+                            *row = d.state()?;
+                        }
+                        b.order = usize::try_from(d.u64()?).map_err(|_| "the serialized BDF order is out of range")?;
+                        if b.order > BDF_MAX_ORDER {
+                            return Err("the serialized BDF order is out of range");
+                        }
+                        b.h = d.f64()?;
+                        b.equal_steps = usize::try_from(d.u64()?).map_err(|_| "the serialized BDF step count is out of range")?;
+                        for m in 0..b.jacobian.ncols() {
+                            let column = d.state()?;
+                            b.jacobian.set_column(m, &column);
+                        }
+                        b.jacobian_is_current = match d.u8()? {
+                            0 => false,
+                            1 => true,
+                            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+                        };
+                        Solver::Bdf(b)
+                    }
                     _ => return Err("the serialized state has an unknown solver"),
                 };
                 let stats = Stats {

@@ -2,10 +2,12 @@
 //! else changes. The bearing's equations reach a solver only through
 //! [`OdeProblem`], so the solvers know nothing of bearings.
 
+mod bdf;
 mod linear;
 mod rk4;
 mod rosenbrock;
 
+pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
 pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rodas4;
@@ -133,6 +135,7 @@ const MAX_BALLS: usize = 2 * crate::bearing::params::MAX_BALLS_PER_ROW;
 pub enum Solver {
     Rodas4(Rodas4),
     Rk4(Rk4),
+    Bdf(Bdf),
 }
 
 impl Integrator for Solver {
@@ -147,6 +150,7 @@ impl Integrator for Solver {
         match self {
             Solver::Rodas4(s) => s.integrate(problem, t, y, t_end, stats),
             Solver::Rk4(s) => s.integrate(problem, t, y, t_end, stats),
+            Solver::Bdf(s) => s.integrate(problem, t, y, t_end, stats),
         }
     }
 }

@@ -51,8 +51,8 @@ const MAX_FACTOR: f64 = 6.0;
 
 /// A step that crosses a switch (see [`OdeProblem::first_switch`]) is accepted when the
 /// switch lies in its last `SWITCH_TAIL` fraction; otherwise it is retried to end there.
-const SWITCH_TAIL: f64 = 0.02;
-const MAX_SWITCH_RETRIES: u32 = 3;
+pub(super) const SWITCH_TAIL: f64 = 0.02;
+pub(super) const MAX_SWITCH_RETRIES: u32 = 3;
 
 /// Smallest step (s) before the integration is declared a failure.
 pub const MIN_STEP: f64 = 1e-13;

@@ -1,0 +1,407 @@
+//! Variable-order (1–5), variable-step BDF in the NDF form of Shampine & Reichelt
+//! (MATLAB's ode15s, SciPy's `BDF`): the history is a table of backward
+//! differences, each step solves its implicit equation by a simplified Newton
+//! iteration with a Jacobian kept over many steps, and order and step follow the
+//! error estimates of the neighbouring orders.
+//!
+//! Why a second stiff method: in the overdamped regime (σ = 0.0025 s) a step of
+//! RODAS4 costs six right-hand sides and a fresh Jacobian; a BDF step costs one or
+//! two right-hand sides and reuses its Jacobian, and it needs fewer steps for the
+//! same acceleration error (BENCHMARKS.md: about three times less work on B1, B5).
+//! Its higher orders are not A-stable near the imaginary axis, so for the lightly
+//! damped bearing RODAS4 stays the better choice.
+//!
+//! Everything is fixed-size: no allocation in a step.
+
+use super::rosenbrock::{MAX_SWITCH_RETRIES, SWITCH_TAIL};
+use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, MAX_STEPS_PER_CALL};
+use crate::bearing::dynamics::{Jacobian, State, N_STATES};
+
+pub const MAX_ORDER: usize = 5;
+const NEWTON_MAXITER: usize = 4;
+const MIN_FACTOR: f64 = 0.2;
+const MAX_FACTOR: f64 = 10.0;
+/// NDF coefficients κ_k (Shampine & Reichelt 1997, Table 1); κ_1..κ_4, 0 at order 5.
+const KAPPA: [f64; MAX_ORDER + 1] = [0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0];
+/// Rows of the difference table: orders 0..=MAX_ORDER and two for the update.
+const ROWS: usize = MAX_ORDER + 3;
+
+/// γ_k = Σ_{j ≤ k} 1/j.
+fn gamma(k: usize) -> f64 {
+    (1..=k).map(|j| 1.0 / j as f64).sum()
+}
+
+fn alpha(k: usize) -> f64 {
+    (1.0 - KAPPA[k]) * gamma(k)
+}
+
+/// Error constant of order k: κ_k·γ_k + 1/(k + 1).
+fn error_constant(k: usize) -> f64 {
+    let kappa = if k <= MAX_ORDER { KAPPA[k] } else { 0.0 };
+    kappa * gamma(k) + 1.0 / (k + 1) as f64
+}
+
+/// BDF/NDF with error-per-step control in a weighted RMS norm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bdf {
+    pub rtol: f64,
+    pub atol: State,
+    pub max_step: f64,
+    /// Backward differences of the solution, scaled to the step `h`; row 0 is the
+    /// current state. Empty (order 0) before the first step.
+    pub differences: [State; ROWS],
+    pub order: usize,
+    pub h: f64,
+    pub equal_steps: usize,
+    /// The Jacobian the Newton iteration uses, and whether it was evaluated at the
+    /// current step (a failing iteration then cannot be blamed on an old one).
+    pub jacobian: Jacobian,
+    pub jacobian_is_current: bool,
+}
+
+impl Bdf {
+    pub fn new(rtol: f64, nominal: State) -> Self {
+        Self {
+            rtol,
+            atol: nominal * rtol,
+            max_step: f64::INFINITY,
+            differences: [State::zeros(); ROWS],
+            order: 0,
+            h: 0.0,
+            equal_steps: 0,
+            jacobian: Jacobian::zeros(),
+            jacobian_is_current: false,
+        }
+    }
+
+    fn norm(v: &State, scale: &State) -> f64 {
+        (v.component_div(scale).norm_squared() / N_STATES as f64).sqrt()
+    }
+
+    /// Rescales the difference table from step h to factor·h (SciPy's `change_D`).
+    fn change_step(&mut self, factor: f64) {
+        let order = self.order;
+        let r = step_change_matrix(order, factor);
+        let u = step_change_matrix(order, 1.0);
+        let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+        for i in 0..=order {
+            for j in 0..=order {
+                ru[i][j] = (0..=order).map(|k| r[i][k] * u[k][j]).sum();
+            }
+        }
+        let old = self.differences;
+        for j in 0..=order {
+            self.differences[j] = (0..=order).fold(State::zeros(), |acc, i| acc + ru[i][j] * old[i]);
+        }
+        self.h *= factor;
+    }
+
+    fn start<P: OdeProblem>(&mut self, problem: &P, t: f64, y: &State, t_end: f64, stats: &mut Stats) {
+        let lin = problem.linearize(t, y);
+        stats.jacobian_evaluations += 1;
+        stats.rhs_evaluations += 1;
+        let f = lin.f;
+        // Hairer & Wanner's starting step for a first-order method.
+        let scale = self.atol + y.abs() * self.rtol;
+        let d0 = Self::norm(y, &scale);
+        let d1 = Self::norm(&f, &scale);
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        let h = h0.min(self.max_step).min(t_end - t).max(super::rosenbrock::MIN_STEP);
+        self.differences = [State::zeros(); ROWS];
+        self.differences[0] = *y;
+        self.differences[1] = f * h;
+        self.order = 1;
+        self.h = h;
+        self.equal_steps = 0;
+        self.jacobian = lin.dfdy;
+        self.jacobian_is_current = true;
+    }
+}
+
+/// SciPy's `compute_R`: the (order+1)² matrix that changes the step by `factor`.
+fn step_change_matrix(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
+    let mut m = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+    for j in 0..=order {
+        m[0][j] = 1.0;
+    }
+    for i in 1..=order {
+        for j in 1..=order {
+            m[i][j] = (i as f64 - 1.0 - factor * j as f64) / i as f64;
+        }
+    }
+    // Cumulative product down the columns.
+    for i in 1..=order {
+        for j in 0..=order {
+            m[i][j] *= m[i - 1][j];
+        }
+    }
+    m
+}
+
+impl Integrator for Bdf {
+    fn integrate<P: OdeProblem>(
+        &mut self,
+        problem: &P,
+        t: &mut f64,
+        y: &mut State,
+        t_end: f64,
+        stats: &mut Stats,
+    ) -> Result<(), SolverError> {
+        if *t >= t_end {
+            return Ok(());
+        }
+        // A history that does not belong to this state (first call, or a state set
+        // from outside) starts again at order 1.
+        if self.order == 0 || self.differences[0] != *y || !(self.h > 0.0) || !self.h.is_finite() {
+            self.start(problem, *t, y, t_end, stats);
+        }
+        let newton_tol = (10.0 * f64::EPSILON / self.rtol).max(0.03f64.min(self.rtol.sqrt()));
+        let mut steps = 0u64;
+        // The factorization of I − c·J for the current c, kept while neither changes.
+        let mut lu: Option<(f64, ShiftedJacobian)> = None;
+        let mut switch_retries = 0;
+        while *t < t_end {
+            if steps >= MAX_STEPS_PER_CALL {
+                return Err(SolverError::TooManySteps { t: *t, steps });
+            }
+            steps += 1;
+            if self.h > self.max_step {
+                self.change_step(self.max_step / self.h);
+                self.equal_steps = 0;
+            }
+            let mut accepted = false;
+            while !accepted {
+                if self.h < super::rosenbrock::MIN_STEP {
+                    return Err(SolverError::StepSizeUnderflow { t: *t, h: self.h });
+                }
+                // Land on t_end (stretching by up to 10 % rather than leaving a sliver).
+                let remaining = t_end - *t;
+                if self.h * 1.1 >= remaining {
+                    self.change_step(remaining / self.h);
+                    self.h = remaining;
+                    self.equal_steps = 0;
+                }
+                let h = self.h;
+                let t_new = if h == remaining { t_end } else { *t + h };
+                let order = self.order;
+                let d = &self.differences;
+                let y_predict = (0..=order).fold(State::zeros(), |acc, i| acc + d[i]);
+                let scale = self.atol + y_predict.abs() * self.rtol;
+                let psi = (1..=order).fold(State::zeros(), |acc, i| acc + gamma(i) * d[i]) / alpha(order);
+                let c = h / alpha(order);
+                let mut outcome = None;
+                loop {
+                    let w = match &lu {
+                        Some((lu_c, w)) if *lu_c == c => w,
+                        _ => &lu.insert((c, ShiftedJacobian::new(1.0 / c, &self.jacobian, problem.jacobian_shape()))).1,
+                    };
+                    if let Some(result) = newton(problem, t_new, &y_predict, c, &psi, w, &scale, newton_tol, stats) {
+                        outcome = Some(result);
+                        break;
+                    }
+                    if self.jacobian_is_current {
+                        break;
+                    }
+                    self.jacobian = problem.linearize(t_new, &y_predict).dfdy;
+                    stats.jacobian_evaluations += 1;
+                    stats.rhs_evaluations += 1;
+                    self.jacobian_is_current = true;
+                    lu = None;
+                }
+                let Some((iterations, y_new, correction)) = outcome else {
+                    stats.rejected_steps += 1;
+                    self.change_step(0.5);
+                    self.equal_steps = 0;
+                    lu = None;
+                    continue;
+                };
+                let safety = 0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iterations) as f64;
+                let scale = self.atol + y_new.abs() * self.rtol;
+                let error_norm = Self::norm(&(correction * error_constant(order)), &scale);
+                if !(error_norm <= 1.0) {
+                    stats.rejected_steps += 1;
+                    let factor = if error_norm.is_finite() {
+                        MIN_FACTOR.max(safety * error_norm.powf(-1.0 / (order as f64 + 1.0)))
+                    } else {
+                        MIN_FACTOR
+                    };
+                    self.change_step(factor);
+                    self.equal_steps = 0;
+                    continue;
+                }
+                // A ball coming into or out of contact inside the step: end it just past.
+                let switch = problem.first_switch(*t, y, t_new, &y_new);
+                if switch_retries < MAX_SWITCH_RETRIES {
+                    if let Some(at) = switch {
+                        if at > SWITCH_TAIL && at < 1.0 - SWITCH_TAIL {
+                            switch_retries += 1;
+                            stats.rejected_steps += 1;
+                            self.change_step(at * (1.0 + 0.5 * SWITCH_TAIL));
+                            self.equal_steps = 0;
+                            continue;
+                        }
+                    }
+                }
+                switch_retries = 0;
+                accepted = true;
+                stats.accepted_steps += 1;
+                self.equal_steps += 1;
+                self.jacobian_is_current = false;
+                *t = t_new;
+                *y = y_new;
+                let d = &mut self.differences;
+                d[order + 2] = correction - d[order + 1];
+                d[order + 1] = correction;
+                for i in (0..=order).rev() {
+                    let next = d[i + 1];
+                    d[i] += next;
+                }
+                // d[0] is now y_new up to rounding; make it exact, it identifies the history.
+                d[0] = y_new;
+                // Past a switch the differences describe a solution that no longer holds:
+                // start again at order one, from the step just taken.
+                if switch.is_some() {
+                    let lin = problem.linearize(*t, y);
+                    stats.jacobian_evaluations += 1;
+                    stats.rhs_evaluations += 1;
+                    self.differences = [State::zeros(); ROWS];
+                    self.differences[0] = *y;
+                    self.differences[1] = lin.f * self.h;
+                    self.order = 1;
+                    self.equal_steps = 0;
+                    self.jacobian = lin.dfdy;
+                    self.jacobian_is_current = true;
+                    lu = None;
+                    continue;
+                }
+                if self.equal_steps < order + 1 {
+                    continue;
+                }
+                let scale = self.atol + y_new.abs() * self.rtol;
+                let error_m = if order > 1 { Self::norm(&(d[order] * error_constant(order - 1)), &scale) } else { f64::INFINITY };
+                let error_p = if order < MAX_ORDER { Self::norm(&(d[order + 2] * error_constant(order + 1)), &scale) } else { f64::INFINITY };
+                let norms = [error_m, error_norm, error_p];
+                let mut best = (1usize, 0.0f64);
+                for (i, &e) in norms.iter().enumerate() {
+                    let exponent = -1.0 / (order as f64 + i as f64);
+                    let f = if e > 0.0 { e.powf(exponent) } else if e == 0.0 { f64::INFINITY } else { 0.0 };
+                    if f > best.1 {
+                        best = (i, f);
+                    }
+                }
+                self.order = order + best.0 - 1;
+                let factor = MAX_FACTOR.min(safety * best.1);
+                self.change_step(factor);
+                self.equal_steps = 0;
+                lu = None;
+            }
+        }
+        if y.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(SolverError::NonFinite { t: *t })
+        }
+    }
+}
+
+/// Simplified Newton iteration for y = y_predict + d with (I − c·J)·Δ = c·f(y) − ψ − d.
+/// Returns the iterations, y and d when it converges.
+#[allow(clippy::too_many_arguments)]
+fn newton<P: OdeProblem>(
+    problem: &P,
+    t: f64,
+    y_predict: &State,
+    c: f64,
+    psi: &State,
+    w: &ShiftedJacobian,
+    scale: &State,
+    tol: f64,
+    stats: &mut Stats,
+) -> Option<(usize, State, State)> {
+    let mut y = *y_predict;
+    let mut d = State::zeros();
+    let mut previous: Option<f64> = None;
+    for k in 0..NEWTON_MAXITER {
+        let f = problem.rhs(t, &y);
+        stats.rhs_evaluations += 1;
+        if !f.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        // (I − cJ)⁻¹ b = (I/c − J)⁻¹ b / c.
+        let dy = w.solve(&(f * c - psi - d))? / c;
+        let dy_norm = Bdf::norm(&dy, scale);
+        let rate = previous.map(|p| dy_norm / p);
+        if let Some(rate) = rate {
+            if rate >= 1.0 || rate.powi((NEWTON_MAXITER - k) as i32) / (1.0 - rate) * dy_norm > tol {
+                return None;
+            }
+        }
+        y += dy;
+        d += dy;
+        if dy_norm == 0.0 || rate.is_some_and(|rate| rate / (1.0 - rate) * dy_norm < tol) {
+            return Some((k + 1, y, d));
+        }
+        previous = Some(dy_norm);
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_problems::*;
+    use super::*;
+
+    fn run(o: &Oscillator, rtol: f64) -> (f64, Stats) {
+        let mut y = State::zeros();
+        y[0] = 1.0;
+        let mut t = 0.0;
+        let mut stats = Stats::default();
+        let mut s = Bdf::new(rtol, State::repeat(1.0));
+        for n in 1..=100 {
+            s.integrate(o, &mut t, &mut y, n as f64 * 1e-3, &mut stats).unwrap();
+            assert_eq!(t, n as f64 * 1e-3);
+        }
+        ((y[0] - exact_position(o, 0.1)).abs(), stats)
+    }
+
+    #[test]
+    fn error_falls_with_tolerance_on_a_stiff_problem() {
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e5 };
+        let (e1, s1) = run(&o, 1e-4);
+        let (e2, s2) = run(&o, 1e-6);
+        let (e3, s3) = run(&o, 1e-8);
+        assert!(e2 < e1 && e3 < e2, "{e1} {e2} {e3}");
+        assert!(e3 < 1e-6, "{e3}");
+        // The 2e5 1/s root does not limit the step.
+        assert!(s1.accepted_steps < 2000, "{s1:?}");
+        assert!(s2.rhs_evaluations < s3.rhs_evaluations, "{s2:?} {s3:?}");
+    }
+
+    #[test]
+    fn the_step_change_matrix_is_the_identity_at_factor_one() {
+        for order in 1..=MAX_ORDER {
+            let r = step_change_matrix(order, 1.0);
+            let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+            for i in 0..=order {
+                for j in 0..=order {
+                    ru[i][j] = (0..=order).map(|k| r[i][k] * r[k][j]).sum();
+                }
+            }
+            for i in 0..=order {
+                for j in 0..=order {
+                    assert!((ru[i][j] - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12, "order {order}: {ru:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn it_has_the_order_it_claims_on_a_smooth_problem() {
+        // Fixed order 1..5 would be needed for a clean order test; instead: the error
+        // at tolerance 1e-10 is close to the tolerance, far below order one's reach.
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 20.0, zeta: 0.05, stiff_rate: 10.0 };
+        let (e, s) = run(&o, 1e-10);
+        assert!(e < 1e-8, "{e}");
+        assert!(s.accepted_steps < 5000, "{s:?}");
+    }
+}
