@@ -5,7 +5,7 @@
 //! scripts/bench.sh does that pinned to one core.
 
 #[path = "../tests/abi/mod.rs"]
-#[allow(dead_code)]
+#[allow(dead_code, non_snake_case)]
 mod abi;
 
 use std::fmt::Write as _;
@@ -43,7 +43,12 @@ fn cases() -> Vec<Bench> {
 enum Method {
     Adaptive(f64),
     Rk4(f64),
+    /// solver = 2, the BDF/NDF, at this tolerance.
+    Bdf(f64),
 }
+
+/// The tolerance at which the BDF matches RODAS4's worst acceleration error at the default.
+const BDF_TOLERANCE: f64 = 1e-8;
 
 /// One run through the C ABI; returns (wall seconds, rhs evaluations, q and a samples per axis).
 fn run(b: &Bench, n_b: usize, method: Method, comm: f64) -> (f64, f64, Vec<[f64; 6]>) {
@@ -57,6 +62,10 @@ fn run(b: &Bench, n_b: usize, method: Method, comm: f64) -> (f64, f64, Vec<[f64;
         Method::Rk4(h) => {
             set.extend([("solver", 1.0), ("rk4_step", h)]);
             DEFAULT
+        }
+        Method::Bdf(tol) => {
+            set.push(("solver", 2.0));
+            tol
         }
     };
     assert_eq!(fmu.set(&set), OK);
@@ -216,6 +225,23 @@ fn main() {
             }
         }
     }
+    // (b') the same cases with the BDF.
+    writeln!(md, "\n### (b') The same cases with `solver = 2` (BDF/NDF) at tolerance {BDF_TOLERANCE:.0e}\n").unwrap();
+    writeln!(md, "The BDF needs a tolerance 10× tighter than RODAS4 for the same worst acceleration error on the 1e-4 s grid; same reference, same columns.\n").unwrap();
+    writeln!(md, "| case | wall (ms) | real-time factor | RHS evaluations | err q (1e-3 grid) | err a (1e-3 grid) | err q (1e-4 grid) | err a (1e-4 grid) |\n|---|---|---|---|---|---|---|---|").unwrap();
+    let mut bdf_summary = Vec::new();
+    for b in cases() {
+        let (_, (_, reference)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(1e-9), 1e-4); (r.0, (r.1, r.2)) });
+        let (wall, (rhs, samples)) = best_of(3, || { let r = run(&b, 11, Method::Bdf(BDF_TOLERANCE), 1e-3); (r.0, (r.1, r.2)) });
+        let e3 = errors(&samples, &reference, 10);
+        let (_, (_, fine_samples)) = best_of(1, || { let r = run(&b, 11, Method::Bdf(BDF_TOLERANCE), 1e-4); (r.0, (r.1, r.2)) });
+        let e4 = errors(&fine_samples, &reference, 1);
+        writeln!(md, "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} |", b.name, wall * 1e3, DURATION / wall, rhs,
+            fmt3(&e3[..3]), fmt3(&e3[3..]), fmt3(&e4[..3]), fmt3(&e4[3..])).unwrap();
+        let (q3, a3) = worst(&e3);
+        let (q4, a4) = worst(&e4);
+        bdf_summary.push((b.name, DURATION / wall, (q3.max(q4), a3.max(a4))));
+    }
     if quick {
         print!("{md}");
         return;
@@ -301,9 +327,10 @@ fn main() {
     }
 
     writeln!(md, "\n## Against the targets\n").unwrap();
-    writeln!(md, "| case | real-time factor | RHS saving vs RK4 | worst err q / err a |\n|---|---|---|---|").unwrap();
-    for (name, rtf, saving, e) in summary {
-        writeln!(md, "| {name} | {rtf:.0} | {}{saving:.1}× | {:.1e} / {:.1e} |", if name.starts_with("B2") && saving > 50.0 { "> " } else { "" }, e.0, e.1).unwrap();
+    writeln!(md, "Targets: real-time factor ≥ 100 (σ = 0.0025 s) and ≥ 20 (σ = 2.5e-5 s); ≥ 5× fewer RHS evaluations than RK4 (σ = 0.0025 s); err q ≤ 1e-3, err a ≤ 1e-2 (both grids).\n").unwrap();
+    writeln!(md, "| case | RODAS4 (default) real-time factor | RHS saving vs RK4 | worst err q / err a (1e-3 grid) | BDF ({BDF_TOLERANCE:.0e}) real-time factor | BDF worst err q / err a (both grids) |\n|---|---|---|---|---|---|").unwrap();
+    for ((name, rtf, saving, e), (_, bdf_rtf, bdf_e)) in summary.into_iter().zip(bdf_summary) {
+        writeln!(md, "| {name} | {rtf:.0} | {}{saving:.1}× | {:.1e} / {:.1e} | {bdf_rtf:.0} | {:.1e} / {:.1e} |", if name.starts_with("B2") && saving > 50.0 { "> " } else { "" }, e.0, e.1, bdf_e.0, bdf_e.1).unwrap();
     }
     print!("{md}");
     if let Some(path) = write {

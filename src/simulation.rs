@@ -201,7 +201,7 @@ impl Simulation {
 
     /// Advances to `t_end` (see [`Simulation::advance`]).
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), SolverError> {
-        let problem = BearingProblem { bearing: &self.bearing, inputs: self.now.inputs };
+        let problem = BearingProblem::new(&self.bearing, self.now.inputs);
         let mut t = self.now.time;
         let mut y = self.now.state;
         let mut solver = self.now.solver.clone();

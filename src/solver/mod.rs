@@ -12,6 +12,7 @@ pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rodas4;
 
+use std::cell::RefCell;
 use std::fmt;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
@@ -92,6 +93,16 @@ pub trait Integrator {
 pub struct BearingProblem<'a> {
     pub bearing: &'a Bearing,
     pub inputs: InputRamp,
+    /// The contact functions at the last end of step asked about, which is usually the
+    /// start of the next one: one contact sweep per step instead of two.
+    switch_cache: RefCell<(State, [f64; MAX_BALLS])>,
+}
+
+impl<'a> BearingProblem<'a> {
+    pub fn new(bearing: &'a Bearing, inputs: InputRamp) -> Self {
+        // NaN never equals a state, so the cache starts empty.
+        Self { bearing, inputs, switch_cache: RefCell::new((State::repeat(f64::NAN), [0.0; MAX_BALLS])) }
+    }
 }
 
 impl OdeProblem for BearingProblem<'_> {
@@ -111,12 +122,18 @@ impl OdeProblem for BearingProblem<'_> {
     /// A ball coming into or out of contact (Q ∝ δ^1.5 and the tangent damping ∝ δ^0.5).
     fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
         let n = self.bearing.ball_count();
+        let mut cache = self.switch_cache.borrow_mut();
+        let (key, g) = &mut *cache;
         let mut g0 = [0.0; MAX_BALLS];
-        let mut g1 = [0.0; MAX_BALLS];
-        self.bearing.contact_functions(&displacement(y0), shaft_angle(y0), &mut g0[..n]);
-        self.bearing.contact_functions(&displacement(y1), shaft_angle(y1), &mut g1[..n]);
+        if key == y0 {
+            g0[..n].copy_from_slice(&g[..n]);
+        } else {
+            self.bearing.contact_functions(&displacement(y0), shaft_angle(y0), &mut g0[..n]);
+        }
+        self.bearing.contact_functions(&displacement(y1), shaft_angle(y1), &mut g[..n]);
+        *key = *y1;
         let mut first: Option<f64> = None;
-        for (&a, &b) in g0[..n].iter().zip(&g1[..n]) {
+        for (&a, &b) in g0[..n].iter().zip(&g[..n]) {
             if (a > 0.0) != (b > 0.0) {
                 // Linear in between: the contact function moves smoothly with the state.
                 let at = (a / (a - b)).clamp(0.0, 1.0);
@@ -210,7 +227,7 @@ mod tests {
         // No clearance: at q = 0 every ball just touches; moving down 0.1 µm frees the
         // lower half, moving up 1 µm loads it, a tenth of the way through.
         let bearing = Bearing::new(BearingParams { n_b: 12, ..Default::default() });
-        let problem = BearingProblem { bearing: &bearing, inputs: InputRamp::constant(Inputs::default()) };
+        let problem = BearingProblem::new(&bearing, InputRamp::constant(Inputs::default()));
         let below = state(Vector3::new(0.0, -1e-7, 0.0), Vector3::zeros(), 0.3);
         let above = state(Vector3::new(0.0, 1e-6, 0.0), Vector3::zeros(), 0.3);
         let at = problem.first_switch(0.0, &below, 1e-4, &above).expect("balls come into contact");
