@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates BENCHMARKS.md: builds the FMU, then measures on one core (taskset -c 0).
+# Regenerates BENCHMARKS.md: builds the FMU, then measures on one core (taskset -c 0),
+# then appends the comparison with diffsol (compare/diffsol).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -8,3 +9,7 @@ cargo bench --bench performance --no-run
 pin=()
 command -v taskset >/dev/null && pin=(taskset -c 0)
 "${pin[@]}" cargo bench --bench performance -- --write BENCHMARKS.md
+# diffsol against this crate's integrators (STYLE.md): its own workspace, so the test
+# suite never builds diffsol; appended to the same file.
+cargo build --release --quiet --manifest-path compare/diffsol/Cargo.toml
+"${pin[@]}" cargo run --release --quiet --manifest-path compare/diffsol/Cargo.toml >> BENCHMARKS.md
