@@ -245,7 +245,7 @@ impl Integrator for Bdf {
                 switch_retries = 0;
                 accepted = true;
                 stats.accepted_steps += 1;
-                self.equal_steps += 1;
+                self.equal_steps = self.equal_steps.saturating_add(1);
                 self.jacobian_is_current = false;
                 *t = t_new;
                 *y = y_new;
@@ -351,30 +351,9 @@ mod tests {
     use super::super::test_problems::*;
     use super::*;
 
-    fn run(o: &Oscillator, rtol: f64) -> (f64, Stats) {
-        let mut y = State::zeros();
-        y[0] = 1.0;
-        let mut t = 0.0;
-        let mut stats = Stats::default();
-        let mut s = Bdf::new(rtol, State::repeat(1.0));
-        for n in 1..=100 {
-            s.integrate(o, &mut t, &mut y, n as f64 * 1e-3, &mut stats).unwrap();
-            assert_eq!(t, n as f64 * 1e-3);
-        }
-        ((y[0] - exact_position(o, 0.1)).abs(), stats)
-    }
-
     #[test]
     fn error_falls_with_tolerance_on_a_stiff_problem() {
-        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e5 };
-        let (e1, s1) = run(&o, 1e-4);
-        let (e2, s2) = run(&o, 1e-6);
-        let (e3, s3) = run(&o, 1e-8);
-        assert!(e2 < e1 && e3 < e2, "{e1} {e2} {e3}");
-        assert!(e3 < 1e-6, "{e3}");
-        // The 2e5 1/s root does not limit the step.
-        assert!(s1.accepted_steps < 2000, "{s1:?}");
-        assert!(s2.rhs_evaluations < s3.rhs_evaluations, "{s2:?} {s3:?}");
+        check_stiff_integrator(|tol| Bdf::new(tol, State::repeat(1.0)));
     }
 
     #[test]
@@ -396,11 +375,11 @@ mod tests {
     }
 
     #[test]
-    fn it_has_the_order_it_claims_on_a_smooth_problem() {
-        // Fixed order 1..5 would be needed for a clean order test; instead: the error
-        // at tolerance 1e-10 is close to the tolerance, far below order one's reach.
+    fn it_reaches_a_tight_tolerance_with_few_steps_on_a_smooth_problem() {
+        // Only the higher orders get to 1e-8 in under 5000 steps: order one would need
+        // about 1/sqrt(1e-10) of them.
         let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 20.0, zeta: 0.05, stiff_rate: 10.0 };
-        let (e, s) = run(&o, 1e-10);
+        let (e, s) = run_oscillator(Bdf::new(1e-10, State::repeat(1.0)), &o);
         assert!(e < 1e-8, "{e}");
         assert!(s.accepted_steps < 5000, "{s:?}");
     }

@@ -208,6 +208,34 @@ pub(crate) mod test_problems {
         }
     }
 
+    /// Integrates `o` from y0 = 1 over 100 communication points of 1 ms, as an FMU
+    /// would; returns the position error at 0.1 s and the work.
+    pub fn run_oscillator(mut solver: impl Integrator, o: &Oscillator) -> (f64, Stats) {
+        let mut y = State::zeros();
+        y[0] = 1.0;
+        let mut t = 0.0;
+        let mut stats = Stats::default();
+        for n in 1..=100 {
+            solver.integrate(o, &mut t, &mut y, n as f64 * 1e-3, &mut stats).unwrap();
+            assert_eq!(t, n as f64 * 1e-3, "the step must end on the communication point");
+        }
+        ((y[0] - exact_position(o, 0.1)).abs(), stats)
+    }
+
+    /// What every adaptive stiff integrator must show on a stiff oscillator: the error
+    /// falls with the tolerance, the work rises, and the 2e5 1/s root does not hold
+    /// the step.
+    pub fn check_stiff_integrator<I: Integrator>(with_tolerance: impl Fn(f64) -> I) {
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e5 };
+        let (e1, s1) = run_oscillator(with_tolerance(1e-4), &o);
+        let (e2, s2) = run_oscillator(with_tolerance(1e-6), &o);
+        let (e3, s3) = run_oscillator(with_tolerance(1e-8), &o);
+        assert!(e2 < e1 && e3 < e2, "{e1} {e2} {e3}");
+        assert!(e3 < 1e-6, "{e3}");
+        assert!(s1.accepted_steps < 2000, "{s1:?}");
+        assert!(s2.rhs_evaluations < s3.rhs_evaluations, "{s2:?} {s3:?}");
+    }
+
     pub fn exact_position(o: &Oscillator, t: f64) -> f64 {
         // y(0) = 1, y'(0) = 0.
         let wd = o.omega * (1.0 - o.zeta * o.zeta).sqrt();

@@ -233,30 +233,9 @@ mod tests {
     use super::super::test_problems::*;
     use super::*;
 
-    fn run(o: &Oscillator, rtol: f64) -> (f64, Stats) {
-        let mut y = State::zeros();
-        y[0] = 1.0;
-        let mut t = 0.0;
-        let mut stats = Stats::default();
-        let mut s = Rodas4::new(rtol, State::repeat(1.0));
-        // Many communication points, as an FMU sees them.
-        for n in 1..=100 {
-            s.integrate(o, &mut t, &mut y, n as f64 * 1e-3, &mut stats).unwrap();
-        }
-        ((y[0] - exact_position(o, 0.1)).abs(), stats)
-    }
-
     #[test]
     fn error_falls_with_tolerance_on_a_stiff_problem() {
-        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e5 };
-        let (e1, s1) = run(&o, 1e-4);
-        let (e2, s2) = run(&o, 1e-6);
-        let (e3, s3) = run(&o, 1e-8);
-        assert!(e2 < e1 && e3 < e2, "{e1} {e2} {e3}");
-        assert!(e3 < 1e-6, "{e3}");
-        // L-stability: the 2e5 1/s root does not limit the step.
-        assert!(s1.accepted_steps < 2000, "{s1:?}");
-        assert!(s2.rhs_evaluations < s3.rhs_evaluations, "{s2:?} {s3:?}");
+        check_stiff_integrator(|tol| Rodas4::new(tol, State::repeat(1.0)));
     }
 
     /// y0' = √(max(t − t_k, 0)): a kink at t_k like a ball coming into contact. Records
