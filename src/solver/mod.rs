@@ -93,15 +93,16 @@ pub trait Integrator {
 pub struct BearingProblem<'a> {
     pub bearing: &'a Bearing,
     pub inputs: InputRamp,
-    /// The contact functions at the last end of step asked about, which is usually the
-    /// start of the next one: one contact sweep per step instead of two.
-    switch_cache: RefCell<(State, [f64; MAX_BALLS])>,
+    /// The contact functions at the two states last asked about: the end of one step
+    /// is usually the start of the next, so a step costs one contact sweep, not two.
+    switch_cache: RefCell<[(State, [f64; MAX_BALLS]); 2]>,
 }
 
 impl<'a> BearingProblem<'a> {
     pub fn new(bearing: &'a Bearing, inputs: InputRamp) -> Self {
         // NaN never equals a state, so the cache starts empty.
-        Self { bearing, inputs, switch_cache: RefCell::new((State::repeat(f64::NAN), [0.0; MAX_BALLS])) }
+        let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
+        Self { bearing, inputs, switch_cache: RefCell::new([empty, empty]) }
     }
 }
 
@@ -123,17 +124,19 @@ impl OdeProblem for BearingProblem<'_> {
     fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
         let n = self.bearing.ball_count();
         let mut cache = self.switch_cache.borrow_mut();
-        let (key, g) = &mut *cache;
-        let mut g0 = [0.0; MAX_BALLS];
-        if key == y0 {
-            g0[..n].copy_from_slice(&g[..n]);
-        } else {
-            self.bearing.contact_functions(&displacement(y0), shaft_angle(y0), &mut g0[..n]);
+        // The slot that holds y0, if one does; the other one takes y1.
+        let start = if cache[0].0 == *y0 { 0 } else { 1 };
+        if cache[start].0 != *y0 {
+            let (key, g) = &mut cache[start];
+            self.bearing.contact_functions(&displacement(y0), shaft_angle(y0), &mut g[..n]);
+            *key = *y0;
         }
-        self.bearing.contact_functions(&displacement(y1), shaft_angle(y1), &mut g[..n]);
-        *key = *y1;
+        let [a, b] = &mut *cache;
+        let ((_, g0), (key1, g1)) = if start == 0 { (&*a, b) } else { (&*b, a) };
+        self.bearing.contact_functions(&displacement(y1), shaft_angle(y1), &mut g1[..n]);
+        *key1 = *y1;
         let mut first: Option<f64> = None;
-        for (&a, &b) in g0[..n].iter().zip(&g[..n]) {
+        for (&a, &b) in g0[..n].iter().zip(&g1[..n]) {
             if (a > 0.0) != (b > 0.0) {
                 // Linear in between: the contact function moves smoothly with the state.
                 let at = (a / (a - b)).clamp(0.0, 1.0);
