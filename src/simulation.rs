@@ -180,6 +180,10 @@ impl Simulation {
 
     /// Sets the inputs at the current time and their rates over the coming steps.
     pub fn set_inputs(&mut self, value: Inputs, rate: Inputs) {
+        let current = &self.now.inputs;
+        if value != current.at(self.now.time) || rate != current.rate {
+            self.now.solver.inputs_jumped();
+        }
         self.now.inputs = InputRamp { t0: self.now.time, value, rate };
     }
 

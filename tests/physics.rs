@@ -5,6 +5,7 @@ use nalgebra::Vector3;
 use sabb::bearing::dynamics::{displacement, shaft_angle};
 use sabb::bearing::{Bearing, BearingParams, Inputs};
 use sabb::simulation::{Simulation, SolverSettings};
+use sabb::solver::Solver;
 
 fn load(fx: f64, fy: f64, fz: f64) -> Inputs {
     Inputs { force: Vector3::new(fx, fy, fz), omega_s: 0.0 }
@@ -253,4 +254,39 @@ fn energy_is_conserved_without_damping() {
     let scale = e0.abs().max(max_kinetic);
     assert!(max_kinetic > 1e-4 * e0.abs(), "the shaft should oscillate");
     assert!(range <= 1e-6 * scale, "energy drift {range:e} J against {scale:e} J");
+}
+
+#[test]
+fn bdf_starts_again_when_an_input_jumps_and_follows_the_jump() {
+    let params = BearingParams { sigma: 0.0025, e: 0.02, ..Default::default() };
+    let before = Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 };
+    let after = Inputs { force: Vector3::new(0.0, 4000.0, 40.0), ..before };
+    let run = |settings: SolverSettings, check_history: bool| {
+        let mut sim = Simulation::at_equilibrium(params.clone(), load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
+        sim.set_inputs(before, Inputs::default());
+        for _ in 0..50 {
+            sim.advance(1e-3).unwrap();
+        }
+        let order = |sim: &Simulation| match &sim.snapshot().solver {
+            Solver::Bdf(b) => b.order,
+            _ => usize::MAX,
+        };
+        if check_history {
+            assert!(order(&sim) >= 2, "the BDF should have raised its order by now");
+            // The same inputs again are no jump.
+            sim.set_inputs(before, Inputs::default());
+            assert!(order(&sim) >= 2);
+        }
+        sim.set_inputs(after, Inputs::default());
+        if check_history {
+            assert_eq!(order(&sim), 0, "a jump in the load must drop the history");
+        }
+        for _ in 0..50 {
+            sim.advance(1e-3).unwrap();
+        }
+        displacement(sim.state())
+    };
+    let reference = run(SolverSettings::Adaptive { tolerance: 1e-10, max_step: f64::INFINITY }, false);
+    let q = run(SolverSettings::Bdf { tolerance: 1e-8, max_step: f64::INFINITY }, true);
+    assert!((q - reference).amax() <= 1e-6 * reference.amax(), "{q} vs {reference}");
 }

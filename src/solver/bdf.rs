@@ -74,6 +74,12 @@ impl Bdf {
         }
     }
 
+    /// Drops the history: the next step starts again at order one (with the step it
+    /// had). For inputs that jump, where the past no longer predicts the future.
+    pub fn forget_history(&mut self) {
+        self.order = 0;
+    }
+
     fn norm(v: &State, scale: &State) -> f64 {
         (v.component_div(scale).norm_squared() / N_STATES as f64).sqrt()
     }
@@ -101,11 +107,16 @@ impl Bdf {
         stats.jacobian_evaluations += 1;
         stats.rhs_evaluations += 1;
         let f = lin.f;
-        // Hairer & Wanner's starting step for a first-order method.
-        let scale = self.atol + y.abs() * self.rtol;
-        let d0 = Self::norm(y, &scale);
-        let d1 = Self::norm(&f, &scale);
-        let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        // The step it had, after a restart; else Hairer & Wanner's starting step for a
+        // first-order method.
+        let h0 = if self.h > 0.0 && self.h.is_finite() {
+            self.h
+        } else {
+            let scale = self.atol + y.abs() * self.rtol;
+            let d0 = Self::norm(y, &scale);
+            let d1 = Self::norm(&f, &scale);
+            if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 }
+        };
         let h = h0.min(self.max_step).min(t_end - t).max(super::rosenbrock::MIN_STEP);
         self.differences = [State::zeros(); ROWS];
         self.differences[0] = *y;
@@ -150,9 +161,9 @@ impl Integrator for Bdf {
         if *t >= t_end {
             return Ok(());
         }
-        // A history that does not belong to this state (first call, or a state set
-        // from outside) starts again at order 1.
-        if self.order == 0 || self.differences[0] != *y || !(self.h > 0.0) || !self.h.is_finite() {
+        // A history that does not belong to this state (first call, a state set from
+        // outside, inputs that jumped) starts again at order 1.
+        if self.order == 0 || self.differences[0] != *y {
             self.start(problem, *t, y, t_end, stats);
         }
         let newton_tol = (10.0 * f64::EPSILON / self.rtol).max(0.03f64.min(self.rtol.sqrt()));

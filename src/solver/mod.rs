@@ -158,6 +158,15 @@ pub enum Solver {
     Bdf(Bdf),
 }
 
+impl Solver {
+    /// The inputs jumped: a multistep method must not extrapolate across that.
+    pub fn inputs_jumped(&mut self) {
+        if let Solver::Bdf(b) = self {
+            b.forget_history();
+        }
+    }
+}
+
 impl Integrator for Solver {
     fn integrate<P: OdeProblem>(
         &mut self,
