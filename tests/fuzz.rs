@@ -61,6 +61,8 @@ fn call() -> impl Strategy<Value = Call> {
         1 => Just(Call::Reset),
         3 => (vr.clone(), value()).prop_map(|(v, x)| Call::SetReal(v, x)),
         1 => (vr.clone(), -5i32..300).prop_map(|(v, x)| Call::SetInteger(v, x)),
+        // Every integrator, often enough to matter (a random integer rarely is one).
+        1 => (-1i32..4).prop_map(|x| Call::SetInteger(sabb::fmi::variables::vr::SOLVER, x)),
         2 => vr.clone().prop_map(Call::GetReal),
         1 => vr.clone().prop_map(Call::GetInteger),
         1 => (vr.clone(), -1i32..3, value()).prop_map(|(v, o, x)| Call::Derivative(v, o, x)),
