@@ -15,8 +15,9 @@
 //! A step the problem reports a switch inside (a ball coming into or out of
 //! contact) is retried to end just past it: an embedded error estimate assumes a
 //! smooth solution over the step, and across a contact it can miss the error by
-//! orders of magnitude (measured: the worst acceleration error of the stiff
-//! benchmark cases fell from 1e-2 to 1e-3 of its standard deviation).
+//! orders of magnitude (measured over seven cage phases of the stiff benchmark
+//! cases: the worst acceleration error fell from 1.0e-2 to 2.6e-3 of its
+//! standard deviation).
 
 use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, MAX_STEPS_PER_CALL};
 use crate::bearing::dynamics::{Linearization, State, N_STATES};
