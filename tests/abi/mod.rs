@@ -2,6 +2,8 @@
 //! with libloading and calls its C functions directly, recording every log
 //! message per instance.
 #![allow(dead_code)]
+// The function table keeps the standard's names (fmi2DoStep, …).
+#![allow(non_snake_case)]
 
 use std::ffi::{c_void, CStr, CString};
 use std::path::PathBuf;
