@@ -13,8 +13,7 @@
 //!
 //! Everything is fixed-size: no allocation in a step.
 
-use super::rosenbrock::{MAX_SWITCH_RETRIES, SWITCH_TAIL};
-use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, MAX_STEPS_PER_CALL};
+use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, SwitchLanding, MAX_STEPS_PER_CALL, MIN_STEP};
 use crate::bearing::dynamics::{Jacobian, State, N_STATES};
 
 pub const MAX_ORDER: usize = 5;
@@ -117,7 +116,7 @@ impl Bdf {
             let d1 = Self::norm(&f, &scale);
             if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 }
         };
-        let h = h0.min(self.max_step).min(t_end - t).max(super::rosenbrock::MIN_STEP);
+        let h = h0.min(self.max_step).min(t_end - t).max(MIN_STEP);
         self.differences = [State::zeros(); ROWS];
         self.differences[0] = *y;
         self.differences[1] = f * h;
@@ -161,28 +160,34 @@ impl Integrator for Bdf {
         if *t >= t_end {
             return Ok(());
         }
-        // A history that does not belong to this state (first call, a state set from
-        // outside, inputs that jumped) starts again at order 1.
-        if self.order == 0 || self.differences[0] != *y {
-            self.start(problem, *t, y, t_end, stats);
+        // A history that does not belong to this state (a state set from outside) is
+        // dropped like one the inputs made obsolete.
+        if self.differences[0] != *y {
+            self.forget_history();
         }
         let newton_tol = (10.0 * f64::EPSILON / self.rtol).max(0.03f64.min(self.rtol.sqrt()));
         let mut steps = 0u64;
         // The factorization of I − c·J for the current c, kept while neither changes.
         let mut lu: Option<(f64, ShiftedJacobian)> = None;
-        let mut switch_retries = 0;
+        let mut landing = SwitchLanding::default();
         while *t < t_end {
             if steps >= MAX_STEPS_PER_CALL {
                 return Err(SolverError::TooManySteps { t: *t, steps });
             }
             steps += 1;
+            // No history (first step, inputs that jumped, a switch just passed): start
+            // again at order 1 with a fresh Jacobian.
+            if self.order == 0 {
+                self.start(problem, *t, y, t_end, stats);
+                lu = None;
+            }
             if self.h > self.max_step {
                 self.change_step(self.max_step / self.h);
                 self.equal_steps = 0;
             }
             let mut accepted = false;
             while !accepted {
-                if self.h < super::rosenbrock::MIN_STEP {
+                if self.h < MIN_STEP {
                     return Err(SolverError::StepSizeUnderflow { t: *t, h: self.h });
                 }
                 // Land on t_end (stretching by up to 10 % rather than leaving a sliver).
@@ -242,18 +247,12 @@ impl Integrator for Bdf {
                 }
                 // A ball coming into or out of contact inside the step: end it just past.
                 let switch = problem.first_switch(*t, y, t_new, &y_new);
-                if switch_retries < MAX_SWITCH_RETRIES {
-                    if let Some(at) = switch {
-                        if at > SWITCH_TAIL && at < 1.0 - SWITCH_TAIL {
-                            switch_retries += 1;
-                            stats.rejected_steps += 1;
-                            self.change_step(at * (1.0 + 0.5 * SWITCH_TAIL));
-                            self.equal_steps = 0;
-                            continue;
-                        }
-                    }
+                if let Some(factor) = landing.shorten(switch) {
+                    stats.rejected_steps += 1;
+                    self.change_step(factor);
+                    self.equal_steps = 0;
+                    continue;
                 }
-                switch_retries = 0;
                 accepted = true;
                 stats.accepted_steps += 1;
                 self.equal_steps = self.equal_steps.saturating_add(1);
@@ -269,20 +268,9 @@ impl Integrator for Bdf {
                 }
                 // d[0] is now y_new up to rounding; make it exact, it identifies the history.
                 d[0] = y_new;
-                // Past a switch the differences describe a solution that no longer holds:
-                // start again at order one, from the step just taken.
+                // Past a switch the differences describe a solution that no longer holds.
                 if switch.is_some() {
-                    let lin = problem.linearize(*t, y);
-                    stats.jacobian_evaluations += 1;
-                    stats.rhs_evaluations += 1;
-                    self.differences = [State::zeros(); ROWS];
-                    self.differences[0] = *y;
-                    self.differences[1] = lin.f * self.h;
-                    self.order = 1;
-                    self.equal_steps = 0;
-                    self.jacobian = lin.dfdy;
-                    self.jacobian_is_current = true;
-                    lu = None;
+                    self.forget_history();
                     continue;
                 }
                 if self.equal_steps < order + 1 {

@@ -187,6 +187,40 @@ impl Integrator for Solver {
 /// Largest number of steps one `integrate` call may take.
 pub const MAX_STEPS_PER_CALL: u64 = 20_000_000;
 
+/// Smallest step (s) before an adaptive integration is declared a failure.
+pub const MIN_STEP: f64 = 1e-13;
+
+/// A step that crosses a switch (see [`OdeProblem::first_switch`]) is accepted when the
+/// switch lies in its first or last `SWITCH_TAIL` fraction (at the very start it is the
+/// step's starting point in all but name); otherwise it is retried to end just past it.
+pub(crate) const SWITCH_TAIL: f64 = 0.02;
+/// Retries in a row before a switch that keeps moving (a grazing ball) is given up.
+pub(crate) const MAX_SWITCH_RETRIES: u32 = 3;
+
+/// The adaptive integrators' rule for a switch inside a step, with its retry count.
+#[derive(Default)]
+pub(crate) struct SwitchLanding {
+    retries: u32,
+}
+
+impl SwitchLanding {
+    /// The factor by which to shorten the step so that it ends just past `switch` (the
+    /// fraction of the step where [`OdeProblem::first_switch`] found it), or `None` to
+    /// accept the step as it is.
+    pub(crate) fn shorten(&mut self, switch: Option<f64>) -> Option<f64> {
+        match switch {
+            Some(at) if self.retries < MAX_SWITCH_RETRIES && at > SWITCH_TAIL && at < 1.0 - SWITCH_TAIL => {
+                self.retries += 1;
+                Some(at * (1.0 + 0.5 * SWITCH_TAIL))
+            }
+            _ => {
+                self.retries = 0;
+                None
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod test_problems {
     //! Small problems with known solutions, for the solvers' own tests.

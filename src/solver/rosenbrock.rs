@@ -19,7 +19,7 @@
 //! cases: the worst acceleration error fell from 1.0e-2 to 2.6e-3 of its
 //! standard deviation).
 
-use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, MAX_STEPS_PER_CALL};
+use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, SwitchLanding, MAX_STEPS_PER_CALL, MIN_STEP};
 use crate::bearing::dynamics::{Linearization, State, N_STATES};
 
 const STAGES: usize = 6;
@@ -49,14 +49,6 @@ const M: [f64; STAGES] = [1.221224509226641, 6.019134481288629, 12.5370833293208
 const SAFETY: f64 = 0.9;
 const MIN_FACTOR: f64 = 0.2;
 const MAX_FACTOR: f64 = 6.0;
-
-/// A step that crosses a switch (see [`OdeProblem::first_switch`]) is accepted when the
-/// switch lies in its last `SWITCH_TAIL` fraction; otherwise it is retried to end there.
-pub(super) const SWITCH_TAIL: f64 = 0.02;
-pub(super) const MAX_SWITCH_RETRIES: u32 = 3;
-
-/// Smallest step (s) before the integration is declared a failure.
-pub const MIN_STEP: f64 = 1e-13;
 
 /// RODAS4 with error-per-step control in a weighted RMS norm.
 #[derive(Clone, Debug, PartialEq)]
@@ -141,7 +133,7 @@ impl Integrator for Rodas4 {
         }
         let mut steps = 0u64;
         let mut rejected_before = false;
-        let mut switch_retries = 0;
+        let mut landing = SwitchLanding::default();
         let mut linearization: Option<Linearization> = None;
         while *t < t_end {
             let remaining = t_end - *t;
@@ -183,19 +175,11 @@ impl Integrator for Rodas4 {
             let classical = SAFETY * norm.max(1e-10).powf(-0.25);
             if norm <= 1.0 {
                 // A kink inside the step: end the step just past it instead.
-                // A switch at the very start is the step's starting point in all but name;
-                // a switch that keeps moving (a grazing ball) is given up after a few tries.
-                if switch_retries < MAX_SWITCH_RETRIES {
-                    if let Some(at) = problem.first_switch(*t, y, *t + h, &y_new) {
-                        if at > SWITCH_TAIL && at < 1.0 - SWITCH_TAIL {
-                            switch_retries += 1;
-                            stats.rejected_steps += 1;
-                            self.next_step = at * h * (1.0 + 0.5 * SWITCH_TAIL);
-                            continue;
-                        }
-                    }
+                if let Some(factor) = landing.shorten(problem.first_switch(*t, y, *t + h, &y_new)) {
+                    stats.rejected_steps += 1;
+                    self.next_step = factor * h;
+                    continue;
                 }
-                switch_retries = 0;
                 let mut factor = classical;
                 if self.accepted_step > 0.0 {
                     let predictive = SAFETY * (h / self.accepted_step)
@@ -232,6 +216,7 @@ impl Integrator for Rodas4 {
 #[cfg(test)]
 mod tests {
     use super::super::test_problems::*;
+    use super::super::SWITCH_TAIL;
     use super::*;
 
     #[test]
