@@ -361,7 +361,6 @@ impl Bearing {
         self.for_each_loaded_ball(q, theta_s, |b| {
             let (g, h, d) = self.stiffness_terms(b);
             let (s, c) = (b.sin_psi, b.cos_psi);
-            let j_diag = Vector3::new(s * s, c * c, 1.0);
             let j = Matrix3::new(s * s, s * c, 0.0, s * c, c * c, 0.0, 0.0, 0.0, 1.0);
             out.force += g * d;
             out.tangent += g * j + h * (d * d.transpose());
@@ -391,7 +390,7 @@ impl Bearing {
             out.force_by_angle += g_rate * d + g * d_rate;
             for kk in 0..3 {
                 out.diagonal_by_angle[kk] +=
-                    g_rate * j_diag[kk] + g * j_rate[kk] + h_rate * d[kk] * d[kk] + 2.0 * h * d[kk] * d_rate[kk];
+                    g_rate * j[(kk, kk)] + g * j_rate[kk] + h_rate * d[kk] * d[kk] + 2.0 * h * d[kk] * d_rate[kk];
             }
         });
         out

@@ -37,8 +37,8 @@ pub enum ShiftedJacobian {
         /// ∂v'/∂θ.
         c: Vector3<f64>,
         /// (α·I − B − A/α)⁻¹ with B = ∂v'/∂v, in closed form: a 3×3 inverse costs less
-        /// than its LU and the six solves after it.
-        schur_inverse: Matrix3<f64>,
+        /// than its LU and the six solves after it. `None` when it is singular.
+        schur_inverse: Option<Matrix3<f64>>,
     },
 }
 
@@ -51,9 +51,8 @@ impl ShiftedJacobian {
                 let a: Matrix3<f64> = j.fixed_view::<3, 3>(3, 0).into_owned();
                 let b: Matrix3<f64> = j.fixed_view::<3, 3>(3, 3).into_owned();
                 let c: Vector3<f64> = j.fixed_view::<3, 1>(3, 6).into_owned();
-                let schur = Matrix3::identity() * alpha - b - a / alpha;
                 // A singular W is reported by `solve`, as the general LU does.
-                let schur_inverse = schur.try_inverse().unwrap_or(Matrix3::from_element(f64::NAN));
+                let schur_inverse = (Matrix3::identity() * alpha - b - a / alpha).try_inverse();
                 ShiftedJacobian::SecondOrderWithClock { inv_alpha: 1.0 / alpha, a, c, schur_inverse }
             }
         }
@@ -65,9 +64,7 @@ impl ShiftedJacobian {
         match self {
             ShiftedJacobian::General(lu) => lu.solve(r),
             ShiftedJacobian::SecondOrderWithClock { inv_alpha, a, c, schur_inverse } => {
-                if schur_inverse[(0, 0)].is_nan() {
-                    return None;
-                }
+                let schur_inverse = schur_inverse.as_ref()?;
                 let r_q: Vector3<f64> = r.fixed_rows::<3>(0).into_owned();
                 let r_v: Vector3<f64> = r.fixed_rows::<3>(3).into_owned();
                 let x_theta = r[6] * inv_alpha;
