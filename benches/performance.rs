@@ -124,6 +124,19 @@ fn worst(e: &[f64; 6]) -> (f64, f64) {
     (e[..3].iter().cloned().fold(0.0, f64::max), e[3..].iter().cloned().fold(0.0, f64::max))
 }
 
+/// The reference of a case: the same FMU at tolerance 1e-9, communication step 1e-4 s.
+fn reference(b: &Bench) -> Vec<[f64; 6]> {
+    run(b, 11, Method::Adaptive(1e-9), 1e-4).2
+}
+
+/// A case run with `method`: best wall time of 3 at communication step 1e-3 s, its RHS
+/// evaluations, and its errors per axis on its own 1e-3 s grid and on the 1e-4 s grid.
+fn measure(b: &Bench, method: Method, reference: &[[f64; 6]]) -> (f64, f64, [f64; 6], [f64; 6]) {
+    let (wall, (rhs, samples)) = best_of(3, || { let r = run(b, 11, method, 1e-3); (r.0, (r.1, r.2)) });
+    let fine = run(b, 11, method, 1e-4).2;
+    (wall, rhs, errors(&samples, reference, 10), errors(&fine, reference, 1))
+}
+
 fn fmt3(e: &[f64]) -> String {
     e.iter().map(|x| format!("{x:.1e}")).collect::<Vec<_>>().join(" / ")
 }
@@ -181,14 +194,11 @@ fn main() {
     writeln!(md, "| case | wall (ms) | real-time factor | RHS evaluations | err q (1e-3 grid) | err a (1e-3 grid) | err q (1e-4 grid) | err a (1e-4 grid) | reference converged to (q / a) |\n|---|---|---|---|---|---|---|---|---|").unwrap();
     let mut rk4_rows = String::new();
     let mut summary = Vec::new();
-    for b in cases() {
-        let (_, (_, reference)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(1e-9), 1e-4); (r.0, (r.1, r.2)) });
-        let (_, (_, finer)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(1e-10), 1e-4); (r.0, (r.1, r.2)) });
-        let converged = worst(&errors(&reference, &finer, 1));
-        let (wall, (rhs, samples)) = best_of(3, || { let r = run(&b, 11, Method::Adaptive(DEFAULT), 1e-3); (r.0, (r.1, r.2)) });
-        let e3 = errors(&samples, &reference, 10);
-        let (_, (_, fine_samples)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(DEFAULT), 1e-4); (r.0, (r.1, r.2)) });
-        let e4 = errors(&fine_samples, &reference, 1);
+    let references: Vec<Vec<[f64; 6]>> = cases().iter().map(reference).collect();
+    for (b, reference) in cases().into_iter().zip(&references) {
+        let finer = run(&b, 11, Method::Adaptive(1e-10), 1e-4).2;
+        let converged = worst(&errors(reference, &finer, 1));
+        let (wall, rhs, e3, e4) = measure(&b, Method::Adaptive(DEFAULT), reference);
         writeln!(md, "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} | {:.0e} / {:.0e} |", b.name, wall * 1e3, DURATION / wall, rhs,
             fmt3(&e3[..3]), fmt3(&e3[3..]), fmt3(&e4[..3]), fmt3(&e4[3..]), converged.0, converged.1).unwrap();
         if quick {
@@ -203,10 +213,10 @@ fn main() {
             if s.is_empty() || !w.is_finite() {
                 continue;
             }
-            let e = worst(&errors(&s, &reference, 10));
+            let e = worst(&errors(&s, reference, 10));
             if e.0 <= target.0 && e.1 <= target.1 {
                 let (w, (rhs_k, s)) = best_of(3, || { let r = run(&b, 11, Method::Rk4(h), 1e-3); (r.0, (r.1, r.2)) });
-                let e = worst(&errors(&s, &reference, 10));
+                let e = worst(&errors(&s, reference, 10));
                 found = Some((h, w, rhs_k, e));
                 break;
             }
@@ -230,12 +240,8 @@ fn main() {
     writeln!(md, "The BDF needs a tolerance 10× tighter than RODAS4 for the same worst acceleration error on the 1e-4 s grid; same reference, same columns.\n").unwrap();
     writeln!(md, "| case | wall (ms) | real-time factor | RHS evaluations | err q (1e-3 grid) | err a (1e-3 grid) | err q (1e-4 grid) | err a (1e-4 grid) |\n|---|---|---|---|---|---|---|---|").unwrap();
     let mut bdf_summary = Vec::new();
-    for b in cases() {
-        let (_, (_, reference)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(1e-9), 1e-4); (r.0, (r.1, r.2)) });
-        let (wall, (rhs, samples)) = best_of(3, || { let r = run(&b, 11, Method::Bdf(BDF_TOLERANCE), 1e-3); (r.0, (r.1, r.2)) });
-        let e3 = errors(&samples, &reference, 10);
-        let (_, (_, fine_samples)) = best_of(1, || { let r = run(&b, 11, Method::Bdf(BDF_TOLERANCE), 1e-4); (r.0, (r.1, r.2)) });
-        let e4 = errors(&fine_samples, &reference, 1);
+    for (b, reference) in cases().into_iter().zip(&references) {
+        let (wall, rhs, e3, e4) = measure(&b, Method::Bdf(BDF_TOLERANCE), reference);
         writeln!(md, "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} |", b.name, wall * 1e3, DURATION / wall, rhs,
             fmt3(&e3[..3]), fmt3(&e3[3..]), fmt3(&e4[..3]), fmt3(&e4[3..])).unwrap();
         let (q3, a3) = worst(&e3);
@@ -316,12 +322,10 @@ fn main() {
     // The accuracy at a tighter tolerance, for the cases where 1e-6 misses 1e-2 in a.
     writeln!(md, "\n## Accuracy and cost against the tolerance (communication step 1e-4 s, errors on the 1e-4 grid, worst axis)\n").unwrap();
     writeln!(md, "| case | tolerance | wall for 1 s at comm. step 1e-3 s (ms) | RHS evaluations | err q | err a |\n|---|---|---|---|---|---|").unwrap();
-    for b in cases() {
-        let (_, (_, reference)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(1e-9), 1e-4); (r.0, (r.1, r.2)) });
+    for (b, reference) in cases().into_iter().zip(&references) {
         for tol in [1e-5, 1e-6, 1e-7, 1e-8] {
-            let (wall, (rhs, _)) = best_of(3, || { let r = run(&b, 11, Method::Adaptive(tol), 1e-3); (r.0, (r.1, r.2)) });
-            let (_, (_, fine)) = best_of(1, || { let r = run(&b, 11, Method::Adaptive(tol), 1e-4); (r.0, (r.1, r.2)) });
-            let e = worst(&errors(&fine, &reference, 1));
+            let (wall, rhs, _, e4) = measure(&b, Method::Adaptive(tol), reference);
+            let e = worst(&e4);
             writeln!(md, "| {} | {tol:.0e} | {:.2} | {rhs:.0} | {:.1e} | {:.1e} |", b.name, wall * 1e3, e.0, e.1).unwrap();
         }
     }
