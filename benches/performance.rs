@@ -47,7 +47,7 @@ enum Method {
     Bdf(f64),
 }
 
-/// The tolerance at which the BDF matches RODAS4's worst acceleration error at the default.
+/// The tolerance at which the BDF matches RODAS4P's worst acceleration error at the default.
 const BDF_TOLERANCE: f64 = 1e-8;
 
 /// One run through the C ABI; returns (wall seconds, rhs evaluations, q and a samples per axis).
@@ -190,7 +190,7 @@ fn main() {
     }
 
     writeln!(md, "## (b) 1 s through the FMI C ABI of target/fmu/sabb.fmu, communication step 1e-3 s\n").unwrap();
-    writeln!(md, "F as given, ω_s switched from 0 to 50 rad/s at t = 0 (start at the static equilibrium), e = 20 mm. Default integrator: RODAS4 at the default tolerance 1e-7. Reference: the same FMU at tolerance 1e-9 (100× tighter) with communication step 1e-4 s; converged: it differs from tolerance 1e-10 by the figure in the last column. Errors: max|x − x_ref| / std(x_ref) over 0.5–1 s, per axis x / y / z, on the run's own 1e-3 s grid; the '1e-4 grid' columns are the same settings run with communication step 1e-4 s and compared on every 1e-4 s point.\n").unwrap();
+    writeln!(md, "F as given, ω_s switched from 0 to 50 rad/s at t = 0 (start at the static equilibrium), e = 20 mm. Default integrator: RODAS4P at the default tolerance 1e-7. Reference: the same FMU at tolerance 1e-9 (100× tighter) with communication step 1e-4 s; converged: it differs from tolerance 1e-10 by the figure in the last column. Errors: max|x − x_ref| / std(x_ref) over 0.5–1 s, per axis x / y / z, on the run's own 1e-3 s grid; the '1e-4 grid' columns are the same settings run with communication step 1e-4 s and compared on every 1e-4 s point.\n").unwrap();
     writeln!(md, "| case | wall (ms) | real-time factor | RHS evaluations | err q (1e-3 grid) | err a (1e-3 grid) | err q (1e-4 grid) | err a (1e-4 grid) | reference converged to (q / a) |\n|---|---|---|---|---|---|---|---|---|").unwrap();
     let mut rk4_rows = String::new();
     let mut summary = Vec::new();
@@ -237,7 +237,7 @@ fn main() {
     }
     // (b') the same cases with the BDF.
     writeln!(md, "\n### (b') The same cases with `solver = 2` (BDF/NDF) at tolerance {BDF_TOLERANCE:.0e}\n").unwrap();
-    writeln!(md, "The BDF needs a tolerance 10× tighter than RODAS4 for the same worst acceleration error on the 1e-4 s grid; same reference, same columns.\n").unwrap();
+    writeln!(md, "The BDF needs a tolerance 10× tighter than RODAS4P for the same worst acceleration error on the 1e-4 s grid; same reference, same columns.\n").unwrap();
     writeln!(md, "| case | wall (ms) | real-time factor | RHS evaluations | err q (1e-3 grid) | err a (1e-3 grid) | err q (1e-4 grid) | err a (1e-4 grid) |\n|---|---|---|---|---|---|---|---|").unwrap();
     let mut bdf_summary = Vec::new();
     for (b, reference) in cases().into_iter().zip(&references) {
@@ -253,7 +253,7 @@ fn main() {
         return;
     }
     writeln!(md, "\n## (c) The paper's fixed-step RK4 at the largest step (1e-3/n s) as accurate as (b) on the 1e-3 grid\n").unwrap();
-    writeln!(md, "| case | RK4 step (s) | wall (ms) | real-time factor | RHS evaluations | err q / err a (worst axis) | RHS ratio RK4 / RODAS4 |\n|---|---|---|---|---|---|---|").unwrap();
+    writeln!(md, "| case | RK4 step (s) | wall (ms) | real-time factor | RHS evaluations | err q / err a (worst axis) | RHS ratio RK4 / RODAS4P |\n|---|---|---|---|---|---|---|").unwrap();
     md.push_str(&rk4_rows);
 
     // (d) per-doStep overhead at h = 1e-6.
@@ -332,7 +332,7 @@ fn main() {
 
     writeln!(md, "\n## Against the targets\n").unwrap();
     writeln!(md, "Targets: real-time factor ≥ 100 (σ = 0.0025 s) and ≥ 20 (σ = 2.5e-5 s); ≥ 5× fewer RHS evaluations than RK4 (σ = 0.0025 s); err q ≤ 1e-3, err a ≤ 1e-2 (both grids).\n").unwrap();
-    writeln!(md, "| case | RODAS4 (default) real-time factor | RHS saving vs RK4 | worst err q / err a (1e-3 grid) | BDF ({BDF_TOLERANCE:.0e}) real-time factor | BDF worst err q / err a (both grids) |\n|---|---|---|---|---|---|").unwrap();
+    writeln!(md, "| case | RODAS4P (default) real-time factor | RHS saving vs RK4 | worst err q / err a (1e-3 grid) | BDF ({BDF_TOLERANCE:.0e}) real-time factor | BDF worst err q / err a (both grids) |\n|---|---|---|---|---|---|").unwrap();
     for ((name, rtf, saving, e), (_, bdf_rtf, bdf_e)) in summary.into_iter().zip(bdf_summary) {
         writeln!(md, "| {name} | {rtf:.0} | {}{saving:.1}× | {:.1e} / {:.1e} | {bdf_rtf:.0} | {:.1e} / {:.1e} |", if name.starts_with("B2") && saving > 50.0 { "> " } else { "" }, e.0, e.1, bdf_e.0, bdf_e.1).unwrap();
     }

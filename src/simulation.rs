@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
 use crate::bearing::{Bearing, BearingError, BearingParams, InputRamp, Inputs, State};
-use crate::solver::{Bdf, BearingProblem, Integrator, Rk4, Rodas4, Solver, SolverError, Stats};
+use crate::solver::{Bdf, BearingProblem, Integrator, Rk4, Rosenbrock, Solver, SolverError, Stats};
 
 /// Default relative tolerance of the adaptive integrator.
 pub const DEFAULT_TOLERANCE: f64 = 1e-7;
@@ -29,7 +29,7 @@ pub fn nominal_state(params: &BearingParams) -> State {
 /// Which integrator, with its settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SolverSettings {
-    /// RODAS4, adaptive, relative tolerance and largest step (s).
+    /// RODAS4P, adaptive, relative tolerance and largest step (s).
     Adaptive { tolerance: f64, max_step: f64 },
     /// Classical RK4 at a fixed largest step (s).
     FixedRk4 { step: f64 },
@@ -47,9 +47,9 @@ impl SolverSettings {
     pub fn build(self, params: &BearingParams) -> Solver {
         match self {
             SolverSettings::Adaptive { tolerance, max_step } => {
-                let mut s = Rodas4::new(tolerance, nominal_state(params));
+                let mut s = Rosenbrock::new(tolerance, nominal_state(params));
                 s.max_step = max_step;
-                Solver::Rodas4(s)
+                Solver::Rosenbrock(s)
             }
             SolverSettings::FixedRk4 { step } => Solver::Rk4(Rk4 { step }),
             SolverSettings::Bdf { tolerance, max_step } => {

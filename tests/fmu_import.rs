@@ -107,7 +107,7 @@ fn fmu_outputs_equal_the_rust_core() {
 
 #[test]
 fn a_serialized_state_restores_and_continues_identically() {
-    // RODAS4 in the lightly damped regime, the BDF (its history of differences and its
+    // RODAS4P in the lightly damped regime, the BDF (its history of differences and its
     // kept Jacobian) in the overdamped one.
     for (solver, sigma) in [(0, 2.5e-5), (2, 0.0025)] {
         serialized_state_restores_and_continues_identically(solver, sigma);

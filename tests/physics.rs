@@ -197,11 +197,11 @@ fn adaptive_error_falls_with_tolerance_in_both_regimes() {
         };
         let reference = run(SolverSettings::FixedRk4 { step: if sigma > 1e-3 { 1e-6 } else { 2e-6 } }).0;
         let scale = reference.amax();
-        for method in ["RODAS4", "BDF"] {
+        for method in ["RODAS4P", "BDF"] {
             let mut last = f64::INFINITY;
             for tol in [1e-4, 1e-6, 1e-8] {
                 let settings = match method {
-                    "RODAS4" => SolverSettings::Adaptive { tolerance: tol, max_step: f64::INFINITY },
+                    "RODAS4P" => SolverSettings::Adaptive { tolerance: tol, max_step: f64::INFINITY },
                     _ => SolverSettings::Bdf { tolerance: tol, max_step: f64::INFINITY },
                 };
                 let (q, work) = run(settings);

@@ -93,7 +93,7 @@ pub enum StatusKind {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
     pub params: BearingParams,
-    /// 0: RODAS4 (adaptive), 1: RK4 (fixed step).
+    /// 0: RODAS4P (adaptive), 1: RK4 (fixed step), 2: BDF (adaptive).
     pub solver_kind: i32,
     pub rk4_step: f64,
     pub max_step: f64,

@@ -17,7 +17,7 @@
 
 use crate::bearing::{BearingParams, DampingLaw, InputRamp, Inputs, State};
 use crate::simulation::Snapshot;
-use crate::solver::{Bdf, Rk4, Rodas4, Solver, Stats, BDF_MAX_ORDER};
+use crate::solver::{Bdf, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
 
 use super::instance::{Config, Phase};
 use super::variables::GUID;
@@ -213,7 +213,7 @@ impl FmuState {
                 e.inputs(&s.inputs.value);
                 e.inputs(&s.inputs.rate);
                 match &s.solver {
-                    Solver::Rodas4(r) => {
+                    Solver::Rosenbrock(r) => {
                         e.u8(0);
                         e.f64(r.rtol);
                         e.state(&r.atol);
@@ -310,7 +310,7 @@ impl FmuState {
                 let state = d.state()?;
                 let inputs = InputRamp { t0: d.f64()?, value: d.inputs()?, rate: d.inputs()? };
                 let solver = match d.u8()? {
-                    0 => Solver::Rodas4(Rodas4 {
+                    0 => Solver::Rosenbrock(Rosenbrock {
                         rtol: d.f64()?,
                         atol: d.state()?,
                         max_step: d.f64()?,

@@ -4,12 +4,14 @@
 //! iteration with a Jacobian kept over many steps, and order and step follow the
 //! error estimates of the neighbouring orders.
 //!
-//! Why a second stiff method: in the overdamped regime (σ = 0.0025 s) a step of
-//! RODAS4 costs six right-hand sides and a fresh Jacobian; a BDF step costs one or
-//! two right-hand sides and reuses its Jacobian, and it needs fewer steps for the
-//! same acceleration error (BENCHMARKS.md: about three times less work on B1, B5).
-//! Its higher orders are not A-stable near the imaginary axis, so for the lightly
-//! damped bearing RODAS4 stays the better choice.
+//! Why a second stiff method: a BDF step costs one or two right-hand sides and
+//! reuses its Jacobian over many steps, where a step of the default Rosenbrock
+//! method costs six right-hand sides and a fresh Jacobian. Against the classical
+//! RODAS4 that made it about twice as fast on the overdamped benchmark cases;
+//! against RODAS4P, which keeps its order on the stiff components, it is slower on
+//! every case for the same acceleration error (it needs a 10× tighter tolerance;
+//! BENCHMARKS.md). It stays as an independent second method, with its history in
+//! the FMU state. Its higher orders are not A-stable near the imaginary axis.
 //!
 //! Everything is fixed-size: no allocation in a step.
 

@@ -10,7 +10,7 @@ mod rosenbrock;
 pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
 pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
-pub use rosenbrock::Rodas4;
+pub use rosenbrock::Rosenbrock;
 
 use std::cell::RefCell;
 use std::fmt;
@@ -153,7 +153,7 @@ const MAX_BALLS: usize = 2 * crate::bearing::params::MAX_BALLS_PER_ROW;
 /// The integrators the FMU offers, chosen by its `solver` parameter.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Solver {
-    Rodas4(Rodas4),
+    Rosenbrock(Rosenbrock),
     Rk4(Rk4),
     Bdf(Bdf),
 }
@@ -177,7 +177,7 @@ impl Integrator for Solver {
         stats: &mut Stats,
     ) -> Result<(), SolverError> {
         match self {
-            Solver::Rodas4(s) => s.integrate(problem, t, y, t_end, stats),
+            Solver::Rosenbrock(s) => s.integrate(problem, t, y, t_end, stats),
             Solver::Rk4(s) => s.integrate(problem, t, y, t_end, stats),
             Solver::Bdf(s) => s.integrate(problem, t, y, t_end, stats),
         }

@@ -1,17 +1,28 @@
-//! RODAS4: Hairer & Wanner's stiffly accurate, L-stable Rosenbrock method of
-//! order 4 with an embedded order-3 estimate (Solving ODEs II, §IV.7), with
-//! step-size control.
+//! Stiffly accurate, L-stable Rosenbrock methods with an embedded estimate and
+//! step-size control; the FMU's default integrator is RODAS4P (Steinebach 1995:
+//! order 4, embedded order 3, six stages).
 //!
-//! Why this method: the default bearing (σ = 0.0025 s) has a fast root near
+//! Why this family: the default bearing (σ = 0.0025 s) has a fast root near
 //! −2·10^5 1/s, so any explicit method is held to h ≈ 1e-5 s by stability,
 //! while the response it must follow (ball passage, waviness lines) is slow.
 //! An L-stable linearly implicit method steps over the fast root at the cost of
 //! one 7×7 LU per step and no Newton iteration; stiff accuracy keeps the error
 //! estimate honest when the fast modes are excited (contact onset). In the
 //! lightly damped regime the same method runs accuracy-limited at order 4.
+//!
+//! Why RODAS4P rather than Hairer & Wanner's RODAS4 (same stages, same cost per
+//! step): in the overdamped bearing the acceleration output is a small residual
+//! of large forces, M·a = F − F_b − C·q', so it sees the error of the fast
+//! components, C/M times over. That is the error of the Prothero–Robinson problem
+//! y' = λ(y − φ(t)) + φ'(t) with hλ → −∞, where RODAS4 drops to order 1 and
+//! RODAS4P keeps order 3 (the test `rodas4p_keeps_its_order_on_the_prothero_robinson_problem`
+//! shows both). On the stiff benchmark cases RODAS4P needs 2.5–3× fewer steps for
+//! the same worst acceleration error (BENCHMARKS.md).
+//!
 //! Each step is formed as (J, ∂f/∂t and f(t, y) from one linearization)
 //!   (I/(hγ) − J)·k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (c_ij/h)·k_j + h·γ_i·∂f/∂t,
-//!   y_new = y + Σ m_i k_i, error = k_6.
+//!   y_new = y + Σ m_i k_i, error = k_s (Hairer & Wanner's transformed form, in
+//! which the last two stages of a RODAS-type method are y_new itself).
 //! A step the problem reports a switch inside (a ball coming into or out of
 //! contact) is retried to end just past it: an embedded error estimate assumes a
 //! smooth solution over the step, and across a contact it can miss the error by
@@ -22,37 +33,113 @@
 use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, SwitchLanding, MAX_STEPS_PER_CALL, MIN_STEP};
 use crate::bearing::dynamics::{Linearization, State, N_STATES};
 
-const STAGES: usize = 6;
-const GAMMA: f64 = 0.25;
-const ALPHA: [f64; STAGES] = [0.0, 0.386, 0.21, 0.63, 1.0, 1.0];
-const GAMMA_I: [f64; STAGES] = [0.25, -0.1043, 0.1035, -0.3620000000000023e-01, 0.0, 0.0];
-/// Strictly lower triangular a_ij, row-wise.
-const A: [[f64; 5]; STAGES] = [
-    [0.0; 5],
-    [1.544, 0.0, 0.0, 0.0, 0.0],
-    [0.9466785280815826, 0.2557011698983284, 0.0, 0.0, 0.0],
-    [3.314825187068521, 2.896124015972201, 0.9986419139977817, 0.0, 0.0],
-    [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 0.0],
-    [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0],
-];
-/// Strictly lower triangular c_ij, row-wise.
-const C: [[f64; 5]; STAGES] = [
-    [0.0; 5],
-    [-5.6688, 0.0, 0.0, 0.0, 0.0],
-    [-2.430093356833875, -0.2063599157091915, 0.0, 0.0, 0.0],
-    [-0.1073529058151375, -9.594562251023355, -20.47028614809616, 0.0, 0.0],
-    [7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160, 0.0],
-    [8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054],
-];
-const M: [f64; STAGES] = [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0, 1.0];
+/// The coefficients of an s-stage Rosenbrock method in transformed form.
+pub struct Tableau<const S: usize> {
+    /// γ_ii, the same on every stage.
+    pub gamma: f64,
+    /// Where stage i evaluates f: t + α_i·h.
+    pub alpha: [f64; S],
+    /// γ_i = Σ_j γ_ij, the weight of ∂f/∂t in stage i.
+    pub gamma_i: [f64; S],
+    /// a_ij and c_ij, strictly lower triangular.
+    pub a: [[f64; S]; S],
+    pub c: [[f64; S]; S],
+    /// y_new = y + Σ m_i·k_i; the error estimate is k_s.
+    pub m: [f64; S],
+}
+
+/// A six-stage RODAS-type tableau from its free coefficients: a_ij for stages 2–5,
+/// c_ij for stages 2–6, α_2..α_4 and γ_1..γ_4. Stage 6 is stage 5 plus k_5 (stiff
+/// accuracy), both at t + h, and y_new is stage 6 plus k_6.
+const fn rodas_type(
+    gamma: f64,
+    a: [[f64; 4]; 4],
+    c: [[f64; 5]; 5],
+    alpha: [f64; 3],
+    gamma_i: [f64; 4],
+) -> Tableau<6> {
+    let mut aa = [[0.0; 6]; 6];
+    let mut cc = [[0.0; 6]; 6];
+    let mut i = 0;
+    while i < 5 {
+        let mut j = 0;
+        while j < 5 {
+            if i < 4 && j < 4 {
+                aa[i + 1][j] = a[i][j];
+            }
+            cc[i + 1][j] = c[i][j];
+            j += 1;
+        }
+        i += 1;
+    }
+    let last = a[3];
+    let mut j = 0;
+    while j < 4 {
+        aa[5][j] = last[j];
+        j += 1;
+    }
+    aa[5][4] = 1.0;
+    Tableau {
+        gamma,
+        alpha: [0.0, alpha[0], alpha[1], alpha[2], 1.0, 1.0],
+        gamma_i: [gamma_i[0], gamma_i[1], gamma_i[2], gamma_i[3], 0.0, 0.0],
+        a: aa,
+        c: cc,
+        m: [last[0], last[1], last[2], last[3], 1.0, 1.0],
+    }
+}
+
+/// RODAS4P: G. Steinebach, "Order-reduction of ROW-methods for DAEs and method of
+/// lines applications", Preprint 1741, TH Darmstadt (1995); coefficients in the
+/// transformed form as published with Hairer & Wanner's RODAS conventions.
+pub const RODAS4P: Tableau<6> = rodas_type(
+    0.25,
+    [
+        [3.0, 0.0, 0.0, 0.0],
+        [1.831036793486759, 0.4955183967433795, 0.0, 0.0],
+        [2.304376582692669, -0.05249275245743001, -1.176798761832782, 0.0],
+        [-7.170454962423024, -4.741636671481785, -16.31002631330971, -1.062004044111401],
+    ],
+    [
+        [-12.0, 0.0, 0.0, 0.0, 0.0],
+        [-8.791795173947035, -2.207865586973518, 0.0, 0.0, 0.0],
+        [10.81793056857153, 6.780270611428266, 19.53485944642410, 0.0, 0.0],
+        [34.19095006749676, 15.49671153725963, 54.74760875964130, 14.16005392148534, 0.0],
+        [34.62605830930532, 15.30084976114473, 56.99955578662667, 18.40807009793095, -5.714285714285717],
+    ],
+    [0.75, 0.21, 0.63],
+    [0.25, -0.5, -0.023504, -0.0362],
+);
+
+/// RODAS4 (Hairer & Wanner, Solving ODEs II, §IV.7), the method this crate used
+/// before RODAS4P; kept for the test that shows why it was replaced.
+#[cfg(test)]
+pub const RODAS4: Tableau<6> = rodas_type(
+    0.25,
+    [
+        [1.544, 0.0, 0.0, 0.0],
+        [0.9466785280815826, 0.2557011698983284, 0.0, 0.0],
+        [3.314825187068521, 2.896124015972201, 0.9986419139977817, 0.0],
+        [1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950],
+    ],
+    [
+        [-5.6688, 0.0, 0.0, 0.0, 0.0],
+        [-2.430093356833875, -0.2063599157091915, 0.0, 0.0, 0.0],
+        [-0.1073529058151375, -9.594562251023355, -20.47028614809616, 0.0, 0.0],
+        [7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160, 0.0],
+        [8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054],
+    ],
+    [0.386, 0.21, 0.63],
+    [0.25, -0.1043, 0.1035, -0.3620000000000023e-01],
+);
 
 const SAFETY: f64 = 0.9;
 const MIN_FACTOR: f64 = 0.2;
 const MAX_FACTOR: f64 = 6.0;
 
-/// RODAS4 with error-per-step control in a weighted RMS norm.
+/// RODAS4P with error-per-step control in a weighted RMS norm.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Rodas4 {
+pub struct Rosenbrock {
     /// Relative tolerance.
     pub rtol: f64,
     /// Absolute tolerance per state component.
@@ -67,7 +154,7 @@ pub struct Rodas4 {
     pub accepted_error: f64,
 }
 
-impl Rodas4 {
+impl Rosenbrock {
     /// Tolerance `rtol`, and absolute tolerance `rtol·nominal` per component.
     pub fn new(rtol: f64, nominal: State) -> Self {
         Self { rtol, atol: nominal * rtol, max_step: f64::INFINITY, next_step: 0.0, accepted_step: 0.0, accepted_error: 0.0 }
@@ -83,8 +170,10 @@ impl Rodas4 {
         (sum / N_STATES as f64).sqrt()
     }
 
-    /// One attempted step of size h from (t, y), linearized at (t, y).
-    fn attempt<P: OdeProblem>(
+    /// One attempted step of size h from (t, y), linearized at (t, y): the new state
+    /// and the error estimate.
+    pub fn attempt<P: OdeProblem, const S: usize>(
+        tableau: &Tableau<S>,
         problem: &P,
         t: f64,
         y: &State,
@@ -92,34 +181,34 @@ impl Rodas4 {
         lin: &Linearization,
         stats: &mut Stats,
     ) -> Option<(State, State)> {
-        let w = ShiftedJacobian::new(1.0 / (h * GAMMA), &lin.dfdy, problem.jacobian_shape());
-        let mut k = [State::zeros(); STAGES];
-        for i in 0..STAGES {
+        let w = ShiftedJacobian::new(1.0 / (h * tableau.gamma), &lin.dfdy, problem.jacobian_shape());
+        let mut k = [State::zeros(); S];
+        for i in 0..S {
             let mut yi = *y;
             let mut rhs_extra = State::zeros();
-            for jdx in 0..i {
-                yi += A[i][jdx] * k[jdx];
-                rhs_extra += (C[i][jdx] / h) * k[jdx];
+            for j in 0..i {
+                yi += tableau.a[i][j] * k[j];
+                rhs_extra += (tableau.c[i][j] / h) * k[j];
             }
             // The first stage is at (t, y) itself, which the linearization has evaluated.
             let fi = if i == 0 {
                 lin.f
             } else {
                 stats.rhs_evaluations += 1;
-                problem.rhs(t + ALPHA[i] * h, &yi)
+                problem.rhs(t + tableau.alpha[i] * h, &yi)
             };
-            let rhs = fi + rhs_extra + (h * GAMMA_I[i]) * lin.dfdt;
+            let rhs = fi + rhs_extra + (h * tableau.gamma_i[i]) * lin.dfdt;
             k[i] = w.solve(&rhs)?;
         }
         let mut y_new = *y;
-        for i in 0..STAGES {
-            y_new += M[i] * k[i];
+        for i in 0..S {
+            y_new += tableau.m[i] * k[i];
         }
-        Some((y_new, k[STAGES - 1]))
+        Some((y_new, k[S - 1]))
     }
 }
 
-impl Integrator for Rodas4 {
+impl Integrator for Rosenbrock {
     fn integrate<P: OdeProblem>(
         &mut self,
         problem: &P,
@@ -154,7 +243,7 @@ impl Integrator for Rodas4 {
                 stats.rhs_evaluations += 1;
                 problem.linearize(*t, y)
             });
-            let outcome = Self::attempt(problem, *t, y, h, lin, stats);
+            let outcome = Self::attempt(&RODAS4P, problem, *t, y, h, lin, stats);
             let (y_new, err) = match outcome {
                 Some((y_new, err)) if y_new.iter().all(|v| v.is_finite()) => (y_new, err),
                 _ => {
@@ -221,7 +310,79 @@ mod tests {
 
     #[test]
     fn error_falls_with_tolerance_on_a_stiff_problem() {
-        check_stiff_integrator(|tol| Rodas4::new(tol, State::repeat(1.0)));
+        check_stiff_integrator(|tol| Rosenbrock::new(tol, State::repeat(1.0)));
+    }
+
+    /// Error at t = 0.4 of `tableau` in fixed steps h on `problem`, component 0,
+    /// against `exact`.
+    fn fixed_step_error<P: OdeProblem, const S: usize>(tableau: &Tableau<S>, problem: &P, y0: State, h: f64, exact: f64) -> f64 {
+        let mut y = y0;
+        let mut stats = Stats::default();
+        let n = (0.4 / h).round() as usize;
+        for i in 0..n {
+            let t = i as f64 * h;
+            let lin = problem.linearize(t, &y);
+            y = Rosenbrock::attempt(tableau, problem, t, &y, h, &lin, &mut stats).unwrap().0;
+        }
+        (y[0] - exact).abs()
+    }
+
+    /// Observed order from the errors at h and h/2.
+    fn observed_order(e_h: f64, e_half: f64) -> f64 {
+        (e_h / e_half).log2()
+    }
+
+    #[test]
+    fn rodas4p_has_order_four_on_a_smooth_problem() {
+        let o = Oscillator { omega: 20.0, zeta: 0.1, stiff_rate: 5.0 };
+        let mut y0 = State::zeros();
+        y0[0] = 1.0;
+        let exact = exact_position(&o, 0.4);
+        let e1 = fixed_step_error(&RODAS4P, &o, y0, 0.02, exact);
+        let e2 = fixed_step_error(&RODAS4P, &o, y0, 0.01, exact);
+        let e3 = fixed_step_error(&RODAS4P, &o, y0, 0.005, exact);
+        for p in [observed_order(e1, e2), observed_order(e2, e3)] {
+            assert!((3.6..4.6).contains(&p), "order {p} ({e1:e}, {e2:e}, {e3:e})");
+        }
+    }
+
+    /// y0' = λ·(y0 − sin t) + cos t, with t carried in y6: solution sin t from
+    /// y0(0) = 0, whatever λ.
+    struct ProtheroRobinson {
+        lambda: f64,
+    }
+
+    impl OdeProblem for ProtheroRobinson {
+        fn rhs(&self, _t: f64, y: &State) -> State {
+            let mut d = State::zeros();
+            d[0] = self.lambda * (y[0] - y[6].sin()) + y[6].cos();
+            d[6] = 1.0;
+            d
+        }
+        fn linearize(&self, t: f64, y: &State) -> Linearization {
+            let mut j = crate::bearing::dynamics::Jacobian::zeros();
+            j[(0, 0)] = self.lambda;
+            j[(0, 6)] = -self.lambda * y[6].cos() - y[6].sin();
+            Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
+        }
+    }
+
+    #[test]
+    fn rodas4p_keeps_its_order_on_the_prothero_robinson_problem() {
+        // hλ from −250 to −1000: the stiff limit, as for the bearing's fast root. The
+        // error of f(y) (the bearing's acceleration output) is that of y times λ.
+        // Measured: RODAS4P orders 3.0 and 2.9, error 1.7e-12; RODAS4 1.4 and 1.3, 2.3e-8.
+        let p = ProtheroRobinson { lambda: -1e4 };
+        let exact = 0.4f64.sin();
+        let orders = |tableau: &Tableau<6>| {
+            let e: Vec<f64> = [0.1, 0.05, 0.025].iter().map(|&h| fixed_step_error(tableau, &p, State::zeros(), h, exact)).collect();
+            (observed_order(e[0], e[1]), observed_order(e[1], e[2]), e[2])
+        };
+        let (p1, p2, e4p) = orders(&RODAS4P);
+        assert!(p1 > 2.5 && p2 > 2.5, "RODAS4P: orders {p1}, {p2}");
+        let (q1, q2, e4) = orders(&RODAS4);
+        assert!(q1 < 2.0 && q2 < 2.0, "RODAS4: orders {q1}, {q2}");
+        assert!(e4p < e4 / 100.0, "{e4p:e} vs {e4:e}");
     }
 
     /// y0' = √(max(t − t_k, 0)): a kink at t_k like a ball coming into contact. Records
@@ -260,7 +421,7 @@ mod tests {
             let mut y = State::zeros();
             let mut t = 0.0;
             let mut stats = Stats::default();
-            let mut s = Rodas4::new(1e-6, State::repeat(1.0));
+            let mut s = Rosenbrock::new(1e-6, State::repeat(1.0));
             s.integrate(&p, &mut t, &mut y, 1.0, &mut stats).unwrap();
             let exact = 2.0 / 3.0 * (1.0 - p.t_k).powf(1.5);
             assert!((y[0] - exact).abs() <= 1e-5 * exact, "{} vs {exact}", y[0]);

@@ -1,6 +1,6 @@
-//! RODAS4 (this crate) against diffsol 0.19's stiff solvers (BDF, ESDIRK34, TR-BDF2)
+//! RODAS4P (this crate) against diffsol 0.19's stiff solvers (BDF, ESDIRK34, TR-BDF2)
 //! on the benchmark cases of BENCHMARKS.md: same equations, same analytic Jacobian,
-//! same tolerances; errors against the same converged reference (RODAS4 at 1e-10).
+//! same tolerances; errors against the same converged reference (RODAS4P at 1e-10).
 //!
 //! Run: `cargo run --release --manifest-path compare/diffsol/Cargo.toml`
 //! (scripts/bench.sh does, and appends the table to BENCHMARKS.md).
@@ -174,14 +174,14 @@ fn main() {
         Case { name: "B5 σ=0.0025, F=(0,8000,1000) N", sigma: 0.0025, p_irw: 0.0, force: [0.0, 8000.0, 1000.0] },
     ];
     println!("## diffsol against this crate's integrators\n");
-    println!("`cargo run --release --manifest-path compare/diffsol/Cargo.toml` (scripts/bench.sh appends it here). The same equations, analytic Jacobian (diffsol gets J·v from it) and absolute tolerances; 1 s, ω_s = 50 rad/s, errors max|x − x_ref|/std(x_ref) over 0.5–1 s on the 1e-3 s grid, worst axis, against RODAS4 at tolerance 1e-10. diffsol's 'dense output' rows interpolate to the grid without stopping (an FMU cannot: its inputs may change at every communication point); its 'stops' rows stop there. Wall times are the best of 3 for this crate, one run for diffsol.\n");
+    println!("`cargo run --release --manifest-path compare/diffsol/Cargo.toml` (scripts/bench.sh appends it here). The same equations, analytic Jacobian (diffsol gets J·v from it) and absolute tolerances; 1 s, ω_s = 50 rad/s, errors max|x − x_ref|/std(x_ref) over 0.5–1 s on the 1e-3 s grid, worst axis, against RODAS4P at tolerance 1e-10. diffsol's 'dense output' rows interpolate to the grid without stopping (an FMU cannot: its inputs may change at every communication point); its 'stops' rows stop there. Wall times are the best of 3 for this crate, one run for diffsol.\n");
     println!("| case | solver | tolerance | wall (ms) | steps | err q | err a |\n|---|---|---|---|---|---|---|");
     let adaptive = |tolerance| SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
     let bdf = |tolerance| SolverSettings::Bdf { tolerance, max_step: f64::INFINITY };
     for c in &cases {
         let (_, _, reference) = ours(c, adaptive(1e-10));
         for tolerance in [1e-6, DEFAULT_TOLERANCE, 1e-8] {
-            for (settings, label) in [(adaptive(tolerance), "RODAS4 (this crate, stops)"), (bdf(tolerance), "BDF/NDF (this crate, stops)")] {
+            for (settings, label) in [(adaptive(tolerance), "RODAS4P (this crate, stops)"), (bdf(tolerance), "BDF/NDF (this crate, stops)")] {
                 let (wall, steps, s) = (0..3).map(|_| ours(c, settings)).min_by(|a, b| a.0.total_cmp(&b.0)).unwrap();
                 let (eq, ea) = errors(&s, &reference);
                 println!("| {} | {label} | {tolerance:.0e} | {:.1} | {steps} | {eq:.1e} | {ea:.1e} |", c.name, wall * 1e3);
