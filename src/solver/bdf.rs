@@ -233,6 +233,15 @@ impl Integrator for Bdf {
                     lu = None;
                     continue;
                 };
+                // A ball coming into or out of contact inside the step: end it just past, whatever
+                // the error estimate says (across a kink it means nothing).
+                let switch = problem.first_switch(*t, y, t_new, &y_new);
+                if let Some(factor) = landing.shorten(switch) {
+                    stats.rejected_steps += 1;
+                    self.change_step(factor);
+                    self.equal_steps = 0;
+                    continue;
+                }
                 let safety = 0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iterations) as f64;
                 let scale = self.atol + y_new.abs() * self.rtol;
                 let error_norm = Self::norm(&(correction * error_constant(order)), &scale);
@@ -243,14 +252,6 @@ impl Integrator for Bdf {
                     } else {
                         MIN_FACTOR
                     };
-                    self.change_step(factor);
-                    self.equal_steps = 0;
-                    continue;
-                }
-                // A ball coming into or out of contact inside the step: end it just past.
-                let switch = problem.first_switch(*t, y, t_new, &y_new);
-                if let Some(factor) = landing.shorten(switch) {
-                    stats.rejected_steps += 1;
                     self.change_step(factor);
                     self.equal_steps = 0;
                     continue;

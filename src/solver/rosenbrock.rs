@@ -258,17 +258,19 @@ impl Integrator for Rosenbrock {
                 self.next_step = 0.1 * h;
                 continue;
             }
+            // A kink inside the step: end the step just past it instead, whatever the error
+            // estimate says (across a kink it means nothing, and a step shrunk by the
+            // controller would fall short of the kink and approach it in many steps).
+            if let Some(factor) = landing.shorten(problem.first_switch(*t, y, *t + h, &y_new)) {
+                stats.rejected_steps += 1;
+                self.next_step = factor * h;
+                continue;
+            }
             // Step-size control of Hairer & Wanner's RODAS: the classical factor, and after
             // an accepted step Gustafsson's predictive factor when that is smaller; no
             // growth right after a rejection.
             let classical = SAFETY * norm.max(1e-10).powf(-0.25);
             if norm <= 1.0 {
-                // A kink inside the step: end the step just past it instead.
-                if let Some(factor) = landing.shorten(problem.first_switch(*t, y, *t + h, &y_new)) {
-                    stats.rejected_steps += 1;
-                    self.next_step = factor * h;
-                    continue;
-                }
                 let mut factor = classical;
                 if self.accepted_step > 0.0 {
                     let predictive = SAFETY * (h / self.accepted_step)
@@ -391,6 +393,8 @@ mod tests {
         t_k: f64,
         report: bool,
         starts: std::cell::RefCell<Vec<f64>>,
+        /// (start, end) of every step the solver asked about.
+        checked: std::cell::RefCell<Vec<(f64, f64)>>,
     }
 
     impl OdeProblem for Kink {
@@ -408,16 +412,35 @@ mod tests {
             }
             Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
         }
-        fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
+        fn first_switch(&self, t0: f64, y0: &State, t1: f64, y1: &State) -> Option<f64> {
+            self.checked.borrow_mut().push((t0, t1));
             let (g0, g1) = (y0[6] - self.t_k, y1[6] - self.t_k);
             (self.report && (g0 > 0.0) != (g1 > 0.0)).then(|| g0 / (g0 - g1))
         }
     }
 
     #[test]
+    fn a_step_over_a_kink_lands_on_it_even_when_its_error_is_too_large() {
+        // One step over the whole interval: far too large an error (y0 grows by 0.24),
+        // and the kink at 0.6 inside. The retry ends just past the kink rather than where
+        // the error estimate would have put it (0.2·h at most, short of the kink).
+        let p = Kink { t_k: 0.6, report: true, starts: Default::default(), checked: Default::default() };
+        let mut y = State::zeros();
+        let mut t = 0.0;
+        let mut s = Rosenbrock::new(1e-8, State::repeat(1.0));
+        s.next_step = 1.0;
+        s.integrate(&p, &mut t, &mut y, 1.0, &mut Stats::default()).unwrap();
+        let checked = p.checked.borrow();
+        assert_eq!(checked[0], (0.0, 1.0));
+        let (start, end) = checked[1];
+        assert_eq!(start, 0.0);
+        assert!(end > p.t_k && end < p.t_k + SWITCH_TAIL, "retried to {end}");
+    }
+
+    #[test]
     fn steps_end_just_past_a_reported_kink() {
         for report in [true, false] {
-            let p = Kink { t_k: 0.3718, report, starts: Default::default() };
+            let p = Kink { t_k: 0.3718, report, starts: Default::default(), checked: Default::default() };
             let mut y = State::zeros();
             let mut t = 0.0;
             let mut stats = Stats::default();
