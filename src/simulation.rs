@@ -6,7 +6,7 @@ use std::fmt;
 use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
-use crate::bearing::{Bearing, BearingError, BearingParams, InputRamp, Inputs, State};
+use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, State};
 use crate::solver::{Bdf, BearingProblem, Integrator, Rk4, Rosenbrock, Solver, SolverError, Stats};
 
 /// Default relative tolerance of the adaptive integrator.
@@ -228,10 +228,14 @@ impl Simulation {
 
 /// The outputs of `bearing` at state y with inputs u.
 pub fn outputs_at(bearing: &Bearing, y: &State, u: &Inputs) -> Outputs {
+    outputs_from(bearing, y, u, &bearing.evaluate(y, u))
+}
+
+/// [`outputs_at`] with the equations of motion at (y, u) already evaluated.
+pub fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation) -> Outputs {
     let q = displacement(y);
     let v = velocity(y);
     let theta = shaft_angle(y);
-    let e = bearing.evaluate(y, u);
     let summary = bearing.contact_summary(&q, theta);
     Outputs {
         displacement: q,

@@ -106,6 +106,28 @@ fn fmu_outputs_equal_the_rust_core() {
 }
 
 #[test]
+fn outputs_follow_an_input_set_after_the_step() {
+    // The step's own evaluation of the equations of motion serves the outputs until the
+    // inputs change: M·a = F − F_b − C·q', so 1000 N more on y is 1000/M m/s² more.
+    let import = import();
+    let mut fmu = import.instantiate_cs("inputs", false, false).unwrap();
+    fmu.setup_experiment(None, 0.0, None).unwrap();
+    fmu.set_real(&[vr("F_y"), vr("omega_s")], &[2000.0, 50.0]).unwrap();
+    fmu.enter_initialization_mode().unwrap();
+    fmu.exit_initialization_mode().unwrap();
+    fmu.do_step(0.0, 1e-3, true).unwrap();
+    let (mut before, mut after, mut mass) = ([0.0; 2], [0.0; 2], [0.0]);
+    fmu.get_real(&[vr("a_y"), vr("k_y")], &mut before).unwrap();
+    fmu.get_real(&[vr("M")], &mut mass).unwrap();
+    fmu.set_real(&[vr("F_y")], &[3000.0]).unwrap();
+    fmu.get_real(&[vr("a_y"), vr("k_y")], &mut after).unwrap();
+    let expected = 1000.0 / mass[0];
+    assert!(((after[0] - before[0]) - expected).abs() <= 1e-9 * expected, "a_y {} -> {}", before[0], after[0]);
+    // The stiffness depends on the state only.
+    assert_eq!(after[1], before[1]);
+}
+
+#[test]
 fn a_serialized_state_restores_and_continues_identically() {
     // RODAS4P in the lightly damped regime, the BDF (its history of differences and its
     // kept Jacobian) in the overdamped one.

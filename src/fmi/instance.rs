@@ -5,8 +5,8 @@
 
 use nalgebra::Vector3;
 
-use crate::bearing::{BearingParams, DampingLaw, Inputs, State};
-use crate::simulation::{outputs_at, Outputs, Simulation, SolverSettings, DEFAULT_TOLERANCE};
+use crate::bearing::{BearingParams, DampingLaw, Evaluation, Inputs, State};
+use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, SolverSettings, DEFAULT_TOLERANCE};
 
 use super::state::FmuState;
 use super::variables::{lookup, vr, Causality, Kind, VariableInfo};
@@ -163,6 +163,11 @@ pub struct Instance {
     sim: Option<Simulation>,
     /// The simulation no longer reflects the configuration (initialization mode).
     stale: bool,
+    /// Caches for the current state and inputs, dropped together by `forget_outputs`:
+    /// the equations of motion evaluated there (fmi2DoStep has them from its finiteness
+    /// check; most outputs need nothing else), and all outputs (the secant stiffness and
+    /// the contact summary cost four more sweeps over the balls).
+    evaluation: Option<Evaluation>,
     outputs: Option<Outputs>,
     last_successful_time: f64,
     last_step_status: Status,
@@ -184,6 +189,7 @@ impl Instance {
             rates: Inputs::default(),
             sim: None,
             stale: true,
+            evaluation: None,
             outputs: None,
             last_successful_time: 0.0,
             last_step_status: Status::Ok,
@@ -367,7 +373,7 @@ impl Instance {
             s.rates = Inputs::default();
             s.sim = None;
             s.stale = true;
-            s.outputs = None;
+            s.forget_outputs();
             s.last_successful_time = 0.0;
             s.last_step_status = Status::Ok;
             s.log_event("fmi2Reset: back to the instantiated state with start values");
@@ -390,7 +396,7 @@ impl Instance {
                 );
                 self.sim = Some(sim);
                 self.stale = false;
-                self.outputs = None;
+                self.forget_outputs();
                 self.log_event(&message);
                 Ok(())
             }
@@ -418,17 +424,58 @@ impl Instance {
         Ok(v)
     }
 
-    fn current_outputs(&mut self) -> Result<Outputs, Refusal> {
-        if let Some(o) = self.outputs {
-            return Ok(o);
+    fn forget_outputs(&mut self) {
+        self.evaluation = None;
+        self.outputs = None;
+    }
+
+    fn current_evaluation(&mut self) -> Result<Evaluation, Refusal> {
+        if let Some(e) = self.evaluation {
+            return Ok(e);
         }
         if self.phase == Phase::InitializationMode {
             self.ensure_simulation()?;
         }
         let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
-        let o = outputs_at(sim.bearing(), sim.state(), &self.inputs);
+        let e = sim.bearing().evaluate(sim.state(), &self.inputs);
+        self.evaluation = Some(e);
+        Ok(e)
+    }
+
+    fn current_outputs(&mut self) -> Result<Outputs, Refusal> {
+        if let Some(o) = self.outputs {
+            return Ok(o);
+        }
+        let e = self.current_evaluation()?;
+        let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
+        let o = outputs_from(sim.bearing(), sim.state(), &self.inputs, &e);
         self.outputs = Some(o);
         Ok(o)
+    }
+
+    /// The outputs that need only the state and the evaluated equations of motion;
+    /// `None` for the others.
+    fn evaluated_output(&mut self, vr: u32) -> Result<Option<f64>, Refusal> {
+        let cheap = matches!(vr, vr::DELTA_X..=vr::DELTA_Z | vr::V_X..=vr::V_Z | vr::A_X..=vr::A_Z | vr::FB_X..=vr::FB_Z | vr::KT_X..=vr::KT_Z | vr::FT_X..=vr::FT_Z | vr::THETA_S);
+        if !cheap {
+            return Ok(None);
+        }
+        let e = self.current_evaluation()?;
+        let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
+        let y = sim.state();
+        let i = |base: u32| (vr - base) as usize;
+        Ok(Some(match vr {
+            vr::DELTA_X..=vr::DELTA_Z => y[i(vr::DELTA_X)],
+            vr::V_X..=vr::V_Z => y[3 + i(vr::V_X)],
+            vr::A_X..=vr::A_Z => e.acceleration[i(vr::A_X)],
+            vr::FB_X..=vr::FB_Z => e.restoring_force[i(vr::FB_X)],
+            vr::KT_X..=vr::KT_Z => e.tangent_diagonal[i(vr::KT_X)],
+            vr::FT_X..=vr::FT_Z => {
+                let k = i(vr::FT_X);
+                e.restoring_force[k] + e.damping[k] * y[3 + k]
+            }
+            _ => y[6],
+        }))
     }
 
     fn output_value(o: &Outputs, stats: crate::solver::Stats, vr: u32) -> Option<f64> {
@@ -477,6 +524,9 @@ impl Instance {
             vr::RK4_STEP => c.rk4_step,
             vr::MAX_STEP => c.max_step,
             other => {
+                if let Some(value) = self.evaluated_output(other)? {
+                    return Ok(value);
+                }
                 let o = self.current_outputs()?;
                 let stats = self.sim.as_ref().map(|s| s.stats()).unwrap_or_default();
                 Self::output_value(&o, stats, other)
@@ -628,7 +678,7 @@ impl Instance {
             self.stale = true;
         }
         if inputs_changed || parameters_changed {
-            self.outputs = None;
+            self.forget_outputs();
         }
         Ok(Status::Ok)
     }
@@ -765,15 +815,16 @@ impl Instance {
                 Err(e) => Some(e.to_string()),
                 Ok(()) => {
                     // Every output is finite when the state, the ball forces and the
-                    // acceleration are (one contact evaluation); the rest is computed
-                    // when a master asks for it.
+                    // acceleration are (one contact evaluation, kept for the outputs);
+                    // the rest is computed when a master asks for it.
                     let after = sim.inputs().value;
                     let e = sim.bearing().evaluate(sim.state(), &after);
                     let finite = sim.state().iter().all(|x| x.is_finite())
                         && [e.restoring_force, e.acceleration, e.tangent_diagonal].iter().all(|v| v.iter().all(|x| x.is_finite()));
                     if finite {
                         s.inputs = after;
-                        s.outputs = None;
+                        s.forget_outputs();
+                        s.evaluation = Some(e);
                         None
                     } else {
                         Some(format!("the outputs at t = {t_end} are not finite"))
@@ -790,7 +841,7 @@ impl Instance {
                     if let Some(sim) = s.sim.as_mut() {
                         sim.restore(&before);
                     }
-                    s.outputs = None;
+                    s.forget_outputs();
                     s.phase = Phase::StepFailed;
                     s.last_successful_time = tc;
                     s.last_step_status = Status::Discard;
@@ -892,7 +943,7 @@ impl Instance {
             s.rates = state.rates;
             s.last_successful_time = state.last_successful_time;
             s.last_step_status = Status::Ok;
-            s.outputs = None;
+            s.forget_outputs();
             Ok(Status::Ok)
         })
     }
