@@ -188,13 +188,17 @@ impl Integrator for Bdf {
                 self.equal_steps = 0;
             }
             let mut accepted = false;
+            let mut retrying = false;
             while !accepted {
                 if self.h < MIN_STEP {
                     return Err(SolverError::StepSizeUnderflow { t: *t, h: self.h });
                 }
-                // Land on t_end (stretching by up to 10 % rather than leaving a sliver).
+                // Land on t_end (stretching by up to 10 % rather than leaving a sliver; not
+                // a step just shortened on purpose, which would be tried again as it was).
                 let remaining = t_end - *t;
-                if self.h * 1.1 >= remaining {
+                let stretch = if retrying { 1.0 } else { 1.1 };
+                retrying = true;
+                if self.h * stretch >= remaining {
                     self.change_step(remaining / self.h);
                     self.h = remaining;
                     self.equal_steps = 0;

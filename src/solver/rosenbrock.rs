@@ -222,13 +222,18 @@ impl Integrator for Rosenbrock {
         }
         let mut steps = 0u64;
         let mut rejected_before = false;
+        // A retry of a rejected step (error, switch inside, not finite): its shorter step
+        // must not be stretched back to t_end, or the same step is tried again.
+        let mut retrying = false;
         let mut landing = SwitchLanding::default();
         let mut linearization: Option<Linearization> = None;
         while *t < t_end {
             let remaining = t_end - *t;
             let planned = self.next_step.min(self.max_step);
-            // Stretch by up to 10 % to land on t_end instead of leaving a sliver.
-            let h = if planned * 1.1 >= remaining { remaining } else { planned };
+            // Stretch by up to 10 % to land on t_end instead of leaving a sliver, unless
+            // the step was just shortened on purpose.
+            let stretch = if retrying { 1.0 } else { 1.1 };
+            let h = if planned * stretch >= remaining { remaining } else { planned };
             if h < MIN_STEP {
                 return Err(SolverError::StepSizeUnderflow { t: *t, h });
             }
@@ -248,6 +253,7 @@ impl Integrator for Rosenbrock {
                 Some((y_new, err)) if y_new.iter().all(|v| v.is_finite()) => (y_new, err),
                 _ => {
                     stats.rejected_steps += 1;
+                    retrying = true;
                     self.next_step = 0.1 * h;
                     continue;
                 }
@@ -255,6 +261,7 @@ impl Integrator for Rosenbrock {
             let norm = self.error_norm(y, &y_new, &err);
             if !norm.is_finite() {
                 stats.rejected_steps += 1;
+                retrying = true;
                 self.next_step = 0.1 * h;
                 continue;
             }
@@ -263,6 +270,7 @@ impl Integrator for Rosenbrock {
             // controller would fall short of the kink and approach it in many steps).
             if let Some(factor) = landing.shorten(problem.first_switch(*t, y, *t + h, &y_new)) {
                 stats.rejected_steps += 1;
+                retrying = true;
                 self.next_step = factor * h;
                 continue;
             }
@@ -284,6 +292,7 @@ impl Integrator for Rosenbrock {
                 self.accepted_step = h;
                 self.accepted_error = norm.max(1e-2);
                 rejected_before = false;
+                retrying = false;
                 *y = y_new;
                 *t = if h == remaining { t_end } else { *t + h };
                 stats.accepted_steps += 1;
@@ -292,6 +301,7 @@ impl Integrator for Rosenbrock {
                 self.next_step = if h < planned { planned.max(h * factor) } else { h * factor };
             } else {
                 stats.rejected_steps += 1;
+                retrying = true;
                 rejected_before = true;
                 self.next_step = h * classical.clamp(MIN_FACTOR, 1.0);
             }
@@ -428,6 +438,23 @@ mod tests {
         let mut y = State::zeros();
         let mut t = 0.0;
         let mut s = Rosenbrock::new(1e-8, State::repeat(1.0));
+        s.next_step = 1.0;
+        s.integrate(&p, &mut t, &mut y, 1.0, &mut Stats::default()).unwrap();
+        let checked = p.checked.borrow();
+        assert_eq!(checked[0], (0.0, 1.0));
+        let (start, end) = checked[1];
+        assert_eq!(start, 0.0);
+        assert!(end > p.t_k && end < p.t_k + SWITCH_TAIL, "retried to {end}");
+    }
+
+    #[test]
+    fn a_kink_just_before_the_end_of_the_interval_is_landed_on() {
+        // The retry to 0.95·1.01 of the step must not be stretched back to t_end (by the
+        // 10 % that avoids slivers): that would try the same step again.
+        let p = Kink { t_k: 0.95, report: true, starts: Default::default(), checked: Default::default() };
+        let mut y = State::zeros();
+        let mut t = 0.0;
+        let mut s = Rosenbrock::new(1e-3, State::repeat(1.0));
         s.next_step = 1.0;
         s.integrate(&p, &mut t, &mut y, 1.0, &mut Stats::default()).unwrap();
         let checked = p.checked.borrow();
