@@ -192,7 +192,18 @@ impl Bearing {
     /// The geometry of every ball: `each(k, A_ij² − A²)` for all of them, and `visit` for
     /// those where `each` returns true, which must be loaded ones.
     #[inline(always)]
-    fn sweep(
+    fn sweep(&self, q: &Vector3<f64>, theta_s: f64, each: impl FnMut(usize, f64) -> bool, visit: impl FnMut(&BallState)) {
+        // One loop per combination of wavinesses, so that the loop does not test for them.
+        match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
+            (false, false) => self.sweep_with::<false, false>(q, theta_s, each, visit),
+            (true, false) => self.sweep_with::<true, false>(q, theta_s, each, visit),
+            (false, true) => self.sweep_with::<false, true>(q, theta_s, each, visit),
+            (true, true) => self.sweep_with::<true, true>(q, theta_s, each, visit),
+        }
+    }
+
+    #[inline(always)]
+    fn sweep_with<const INNER: bool, const OUTER: bool>(
         &self,
         q: &Vector3<f64>,
         theta_s: f64,
@@ -203,8 +214,7 @@ impl Bearing {
         let a = self.centre_distance;
         let psi_c = self.cage_angle(theta_s);
         let (sin_c, cos_c) = psi_c.sin_cos();
-        let inner = p.p_irw != 0.0;
-        let outer = p.p_orw != 0.0;
+        let (inner, outer) = (INNER, OUTER);
         // Phases of the waviness terms common to all balls (eq. 9, 12).
         let (sin_pi, cos_pi) = if inner {
             (p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw).sin_cos()
