@@ -365,45 +365,58 @@ impl Bearing {
             force_by_angle: Vector3::zeros(),
             diagonal_by_angle: Vector3::zeros(),
         };
+        self.for_each_loaded_ball(q, theta_s, |b| self.add_ball_jacobian(b, q, &mut out));
+        out
+    }
+
+    /// One loaded ball's terms of [`Bearing::contact_jacobian`]; a function of its own so
+    /// that it is inlined into the ball loop (a closure this large is not).
+    #[inline(always)]
+    fn add_ball_jacobian(&self, b: &BallState, q: &Vector3<f64>, out: &mut ContactJacobian) {
         let k = self.params.k_contact;
         let (c0, s0) = (self.cos_alpha_0, self.sin_alpha_0);
         let rate = self.cage_ratio;
-        self.for_each_loaded_ball(q, theta_s, |b| {
-            let (g, h, d) = self.stiffness_terms(b);
-            let (s, c) = (b.sin_psi, b.cos_psi);
-            let j = Matrix3::new(s * s, s * c, 0.0, s * c, c * c, 0.0, 0.0, 0.0, 1.0);
-            out.force += g * d;
-            out.tangent += g * j + h * (d * d.transpose());
-            let root = b.deformation.max(JACOBIAN_MIN_DEFORMATION).sqrt();
-            let a_ij = b.centre_distance;
-            let inv_a = 1.0 / a_ij;
-            let h_prime = 0.75 * k / (root * a_ij * a_ij) - 3.0 * h * inv_a;
-            for kk in 0..3 {
-                for m in 0..3 {
-                    out.diagonal_by_displacement[(kk, m)] +=
-                        h * d[m] * j[(kk, kk)] + h_prime * inv_a * d[m] * d[kk] * d[kk] + 2.0 * h * d[kk] * j[(kk, m)];
-                }
-            }
-            // θ_s: δr, δz and ψ move; A_ij follows.
-            let radial_rate = rate * (q.x * c - q.y * s);
-            let delta_r_rate = radial_rate - b.reduction_rate * c0;
-            let delta_z_rate = -b.reduction_rate * s0;
-            let a_rate = (b.delta_r * delta_r_rate + b.delta_z * delta_z_rate) * inv_a;
-            let g_rate = h * a_ij * a_rate;
-            let h_rate = h_prime * a_rate;
-            let d_rate = Vector3::new(
-                delta_r_rate * s + b.delta_r * rate * c,
-                delta_r_rate * c - b.delta_r * rate * s,
-                b.row_sign * delta_z_rate,
-            );
-            let j_rate = Vector3::new(2.0 * s * c * rate, -2.0 * s * c * rate, 0.0);
-            out.force_by_angle += g_rate * d + g * d_rate;
-            for kk in 0..3 {
-                out.diagonal_by_angle[kk] +=
-                    g_rate * j[(kk, kk)] + g * j_rate[kk] + h_rate * d[kk] * d[kk] + 2.0 * h * d[kk] * d_rate[kk];
-            }
-        });
-        out
+        let (g, h, d) = self.stiffness_terms(b);
+        let (s, c) = (b.sin_psi, b.cos_psi);
+        let j = Matrix3::new(s * s, s * c, 0.0, s * c, c * c, 0.0, 0.0, 0.0, 1.0);
+        out.force += g * d;
+        out.tangent += g * j + h * (d * d.transpose());
+        let root = b.deformation.max(JACOBIAN_MIN_DEFORMATION).sqrt();
+        let a_ij = b.centre_distance;
+        let inv_a = 1.0 / a_ij;
+        let h_prime = 0.75 * k / (root * a_ij * a_ij) - 3.0 * h * inv_a;
+        // ∂K_t,kk/∂q_m = d_m·(h·J_kk + h'·d_k²/A_ij) + 2h·d_k·J_km; J_km ≠ 0 only
+        // within the radial block (k, m < 2) and at (z, z).
+        let along = Vector3::new(
+            h * j[(0, 0)] + h_prime * inv_a * d.x * d.x,
+            h * j[(1, 1)] + h_prime * inv_a * d.y * d.y,
+            h * j[(2, 2)] + h_prime * inv_a * d.z * d.z,
+        );
+        out.diagonal_by_displacement += along * d.transpose();
+        let two_h = 2.0 * h;
+        out.diagonal_by_displacement[(0, 0)] += two_h * d.x * j[(0, 0)];
+        out.diagonal_by_displacement[(0, 1)] += two_h * d.x * j[(0, 1)];
+        out.diagonal_by_displacement[(1, 0)] += two_h * d.y * j[(1, 0)];
+        out.diagonal_by_displacement[(1, 1)] += two_h * d.y * j[(1, 1)];
+        out.diagonal_by_displacement[(2, 2)] += two_h * d.z;
+        // θ_s: δr, δz and ψ move; A_ij follows.
+        let radial_rate = rate * (q.x * c - q.y * s);
+        let delta_r_rate = radial_rate - b.reduction_rate * c0;
+        let delta_z_rate = -b.reduction_rate * s0;
+        let a_rate = (b.delta_r * delta_r_rate + b.delta_z * delta_z_rate) * inv_a;
+        let g_rate = h * a_ij * a_rate;
+        let h_rate = h_prime * a_rate;
+        let d_rate = Vector3::new(
+            delta_r_rate * s + b.delta_r * rate * c,
+            delta_r_rate * c - b.delta_r * rate * s,
+            b.row_sign * delta_z_rate,
+        );
+        let j_rate = Vector3::new(2.0 * s * c * rate, -2.0 * s * c * rate, 0.0);
+        out.force_by_angle += g_rate * d + g * d_rate;
+        for kk in 0..3 {
+            out.diagonal_by_angle[kk] +=
+                g_rate * j[(kk, kk)] + g * j_rate[kk] + h_rate * d[kk] * d[kk] + 2.0 * h * d[kk] * d_rate[kk];
+        }
     }
 
     /// Tangent stiffness ∂F_b/∂q (N/m), 3×3.
