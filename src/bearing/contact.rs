@@ -98,6 +98,34 @@ pub struct Bearing {
     offsets: Vec<BallOffset>,
 }
 
+/// What [`Bearing::sweep`] does with each loaded ball. Closures are visitors; the
+/// Jacobian's is a struct, whose method can be forced inline into the ball loop (LLVM
+/// keeps a closure that large as a call per ball).
+trait VisitBall {
+    fn visit(&mut self, b: &BallState);
+}
+
+impl<F: FnMut(&BallState)> VisitBall for F {
+    #[inline(always)]
+    fn visit(&mut self, b: &BallState) {
+        self(b)
+    }
+}
+
+/// Accumulates [`Bearing::contact_jacobian`] over the loaded balls.
+struct JacobianSum<'a> {
+    bearing: &'a Bearing,
+    q: &'a Vector3<f64>,
+    out: &'a mut ContactJacobian,
+}
+
+impl VisitBall for JacobianSum<'_> {
+    #[inline(always)]
+    fn visit(&mut self, b: &BallState) {
+        self.bearing.add_ball_jacobian(b, self.q, self.out);
+    }
+}
+
 impl Bearing {
     /// Derives the geometry tables. The parameters must have passed `validate()`.
     pub fn new(params: BearingParams) -> Self {
@@ -168,7 +196,7 @@ impl Bearing {
 
     /// Visits every loaded ball at displacement `q` and shaft angle `theta_s`.
     #[inline(always)]
-    fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, visit: impl FnMut(&BallState)) {
+    fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, visit: impl VisitBall) {
         self.sweep(q, theta_s, |_, excess| excess > 0.0, visit);
     }
 
@@ -185,14 +213,14 @@ impl Bearing {
                 }
                 false
             },
-            |_| {},
+            |_: &BallState| {},
         );
     }
 
     /// The geometry of every ball: `each(k, A_ij² − A²)` for all of them, and `visit` for
     /// those where `each` returns true, which must be loaded ones.
     #[inline(always)]
-    fn sweep(&self, q: &Vector3<f64>, theta_s: f64, each: impl FnMut(usize, f64) -> bool, visit: impl FnMut(&BallState)) {
+    fn sweep(&self, q: &Vector3<f64>, theta_s: f64, each: impl FnMut(usize, f64) -> bool, visit: impl VisitBall) {
         // One loop per combination of wavinesses, so that the loop does not test for them.
         match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
             (false, false) => self.sweep_with::<false, false>(q, theta_s, each, visit),
@@ -208,7 +236,7 @@ impl Bearing {
         q: &Vector3<f64>,
         theta_s: f64,
         mut each: impl FnMut(usize, f64) -> bool,
-        mut visit: impl FnMut(&BallState),
+        mut visit: impl VisitBall,
     ) {
         let p = &self.params;
         let a = self.centre_distance;
@@ -264,7 +292,7 @@ impl Bearing {
                     let cos_w = cos_po * o.cos_outer - sin_po * o.sin_outer;
                     reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
                 }
-                visit(&BallState {
+                visit.visit(&BallState {
                     k,
                     sin_psi,
                     cos_psi,
@@ -302,7 +330,7 @@ impl Bearing {
     /// Restoring force of all balls on the shaft, F_b (eq. 13).
     pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
         let mut f = Vector3::zeros();
-        self.for_each_loaded_ball(q, theta_s, |b| {
+        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             let (load, _) = self.hertz(b.deformation);
             // Q·(cos α sin ψ, cos α cos ψ, (−1)^i sin α) with cos α = δr/A_ij, sin α = δz/A_ij.
             let g = load / b.centre_distance;
@@ -319,7 +347,7 @@ impl Bearing {
     ) -> (Vector3<f64>, Vector3<f64>) {
         let mut f = Vector3::zeros();
         let mut diag = Vector3::zeros();
-        self.for_each_loaded_ball(q, theta_s, |b| {
+        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             let (g, h, d) = self.stiffness_terms(b);
             f += g * d;
             // g·J + h·d dᵀ on the diagonal; J = e_r e_rᵀ + e_z e_zᵀ.
@@ -336,7 +364,7 @@ impl Bearing {
     pub fn restoring_force_and_tangent(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Matrix3<f64>) {
         let mut f = Vector3::zeros();
         let mut k_t = Matrix3::zeros();
-        self.for_each_loaded_ball(q, theta_s, |b| {
+        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             let (g, h, d) = self.stiffness_terms(b);
             let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
             f += g * d;
@@ -365,12 +393,11 @@ impl Bearing {
             force_by_angle: Vector3::zeros(),
             diagonal_by_angle: Vector3::zeros(),
         };
-        self.for_each_loaded_ball(q, theta_s, |b| self.add_ball_jacobian(b, q, &mut out));
+        self.for_each_loaded_ball(q, theta_s, JacobianSum { bearing: self, q, out: &mut out });
         out
     }
 
-    /// One loaded ball's terms of [`Bearing::contact_jacobian`]; a function of its own so
-    /// that it is inlined into the ball loop (a closure this large is not).
+    /// One loaded ball's terms of [`Bearing::contact_jacobian`].
     #[inline(always)]
     fn add_ball_jacobian(&self, b: &BallState, q: &Vector3<f64>, out: &mut ContactJacobian) {
         let k = self.params.k_contact;
@@ -466,7 +493,7 @@ impl Bearing {
                 contact_angle: f64::NAN,
             })
             .collect();
-        self.for_each_loaded_ball(q, theta_s, |b| {
+        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             let ball = &mut balls[b.k];
             ball.deformation = b.deformation;
             ball.load = self.hertz(b.deformation).0;
@@ -478,7 +505,7 @@ impl Bearing {
     /// Loaded balls per row and the largest contact load.
     pub fn contact_summary(&self, q: &Vector3<f64>, theta_s: f64) -> ContactSummary {
         let mut s = ContactSummary::default();
-        self.for_each_loaded_ball(q, theta_s, |b| {
+        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             s.loaded_balls[b.k % 2] += 1;
             s.max_load = s.max_load.max(self.hertz(b.deformation).0);
         });
@@ -488,7 +515,7 @@ impl Bearing {
     /// Elastic energy stored in the contacts, Σ (2/5)·K·δ^(5/2) (J).
     pub fn contact_energy(&self, q: &Vector3<f64>, theta_s: f64) -> f64 {
         let mut e = 0.0;
-        self.for_each_loaded_ball(q, theta_s, |b| {
+        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             e += 0.4 * self.params.k_contact * b.deformation * b.deformation * b.deformation.sqrt();
         });
         e
