@@ -429,39 +429,35 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_step_over_a_kink_lands_on_it_even_when_its_error_is_too_large() {
-        // One step over the whole interval: far too large an error (y0 grows by 0.24),
-        // and the kink at 0.6 inside. The retry ends just past the kink rather than where
-        // the error estimate would have put it (0.2·h at most, short of the kink).
-        let p = Kink { t_k: 0.6, report: true, starts: Default::default(), checked: Default::default() };
+    /// Integrates the kink at `t_k` over [0, 1] starting with one step over all of it,
+    /// and checks that the retry after that step ends just past the kink.
+    fn check_first_step_is_retried_to_the_kink(t_k: f64, tolerance: f64) {
+        let p = Kink { t_k, report: true, starts: Default::default(), checked: Default::default() };
         let mut y = State::zeros();
         let mut t = 0.0;
-        let mut s = Rosenbrock::new(1e-8, State::repeat(1.0));
+        let mut s = Rosenbrock::new(tolerance, State::repeat(1.0));
         s.next_step = 1.0;
         s.integrate(&p, &mut t, &mut y, 1.0, &mut Stats::default()).unwrap();
         let checked = p.checked.borrow();
         assert_eq!(checked[0], (0.0, 1.0));
         let (start, end) = checked[1];
         assert_eq!(start, 0.0);
-        assert!(end > p.t_k && end < p.t_k + SWITCH_TAIL, "retried to {end}");
+        assert!(end > t_k && end < t_k + SWITCH_TAIL, "retried to {end}");
+    }
+
+    #[test]
+    fn a_step_over_a_kink_lands_on_it_even_when_its_error_is_too_large() {
+        // Far too large an error (y0 grows by 0.24) and the kink at 0.6 inside: the
+        // retry ends just past the kink rather than where the error estimate would have
+        // put it (0.2·h at most, short of the kink).
+        check_first_step_is_retried_to_the_kink(0.6, 1e-8);
     }
 
     #[test]
     fn a_kink_just_before_the_end_of_the_interval_is_landed_on() {
         // The retry to 0.95·1.01 of the step must not be stretched back to t_end (by the
         // 10 % that avoids slivers): that would try the same step again.
-        let p = Kink { t_k: 0.95, report: true, starts: Default::default(), checked: Default::default() };
-        let mut y = State::zeros();
-        let mut t = 0.0;
-        let mut s = Rosenbrock::new(1e-3, State::repeat(1.0));
-        s.next_step = 1.0;
-        s.integrate(&p, &mut t, &mut y, 1.0, &mut Stats::default()).unwrap();
-        let checked = p.checked.borrow();
-        assert_eq!(checked[0], (0.0, 1.0));
-        let (start, end) = checked[1];
-        assert_eq!(start, 0.0);
-        assert!(end > p.t_k && end < p.t_k + SWITCH_TAIL, "retried to {end}");
+        check_first_step_is_retried_to_the_kink(0.95, 1e-3);
     }
 
     #[test]
