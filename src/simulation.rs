@@ -244,7 +244,7 @@ pub fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation) ->
         restoring_force: e.restoring_force,
         secant_stiffness: bearing.secant_from(&q, theta, &e.restoring_force, &e.tangent_diagonal),
         tangent_stiffness: e.tangent_diagonal,
-        transmitted_force: e.restoring_force + e.damping.component_mul(&v),
+        transmitted_force: e.transmitted_force(&v),
         shaft_angle: theta,
         cage_speed: bearing.cage_speed(u.omega_s),
         loaded_balls: summary.loaded_balls,

@@ -95,6 +95,13 @@ pub struct Evaluation {
     pub acceleration: Vector3<f64>,
 }
 
+impl Evaluation {
+    /// Force transmitted to the housing at velocity v, F_b + C·q'.
+    pub fn transmitted_force(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        self.restoring_force + self.damping.component_mul(v)
+    }
+}
+
 impl Bearing {
     /// Unbalance force F_u = M·(e + sqrt(δx² + δy²))·ω_s² (eq. 23).
     pub fn unbalance_force(&self, q: &Vector3<f64>, omega_s: f64) -> f64 {

@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 
+use crate::bearing::dynamics::{displacement, shaft_angle, velocity};
 use crate::bearing::{BearingParams, DampingLaw, Evaluation, Inputs, State};
 use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, SolverSettings, DEFAULT_TOLERANCE};
 
@@ -456,26 +457,21 @@ impl Instance {
     /// The outputs that need only the state and the evaluated equations of motion;
     /// `None` for the others.
     fn evaluated_output(&mut self, vr: u32) -> Result<Option<f64>, Refusal> {
-        let cheap = matches!(vr, vr::DELTA_X..=vr::DELTA_Z | vr::V_X..=vr::V_Z | vr::A_X..=vr::A_Z | vr::FB_X..=vr::FB_Z | vr::KT_X..=vr::KT_Z | vr::FT_X..=vr::FT_Z | vr::THETA_S);
-        if !cheap {
-            return Ok(None);
-        }
+        // Which quantity (from the evaluation e and the state y) and the first value
+        // reference of its components.
+        let (quantity, first): (fn(&Evaluation, &State) -> Vector3<f64>, u32) = match vr {
+            vr::DELTA_X..=vr::DELTA_Z => (|_, y| displacement(y), vr::DELTA_X),
+            vr::V_X..=vr::V_Z => (|_, y| velocity(y), vr::V_X),
+            vr::A_X..=vr::A_Z => (|e, _| e.acceleration, vr::A_X),
+            vr::FB_X..=vr::FB_Z => (|e, _| e.restoring_force, vr::FB_X),
+            vr::KT_X..=vr::KT_Z => (|e, _| e.tangent_diagonal, vr::KT_X),
+            vr::FT_X..=vr::FT_Z => (|e, y| e.transmitted_force(&velocity(y)), vr::FT_X),
+            vr::THETA_S => (|_, y| Vector3::repeat(shaft_angle(y)), vr::THETA_S),
+            _ => return Ok(None),
+        };
         let e = self.current_evaluation()?;
         let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
-        let y = sim.state();
-        let i = |base: u32| (vr - base) as usize;
-        Ok(Some(match vr {
-            vr::DELTA_X..=vr::DELTA_Z => y[i(vr::DELTA_X)],
-            vr::V_X..=vr::V_Z => y[3 + i(vr::V_X)],
-            vr::A_X..=vr::A_Z => e.acceleration[i(vr::A_X)],
-            vr::FB_X..=vr::FB_Z => e.restoring_force[i(vr::FB_X)],
-            vr::KT_X..=vr::KT_Z => e.tangent_diagonal[i(vr::KT_X)],
-            vr::FT_X..=vr::FT_Z => {
-                let k = i(vr::FT_X);
-                e.restoring_force[k] + e.damping[k] * y[3 + k]
-            }
-            _ => y[6],
-        }))
+        Ok(Some(quantity(&e, sim.state())[(vr - first) as usize]))
     }
 
     fn output_value(o: &Outputs, stats: crate::solver::Stats, vr: u32) -> Option<f64> {

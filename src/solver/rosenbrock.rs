@@ -172,7 +172,7 @@ impl Rosenbrock {
 
     /// One attempted step of size h from (t, y), linearized at (t, y): the new state
     /// and the error estimate.
-    pub fn attempt<P: OdeProblem, const S: usize>(
+    fn attempt<P: OdeProblem, const S: usize>(
         tableau: &Tableau<S>,
         problem: &P,
         t: f64,
