@@ -287,8 +287,10 @@ fn main() {
         let vrs = abi::real_outputs();
         let mut v = vec![0.0; vrs.len()];
         let t = Instant::now();
-        for _ in 0..20_000 {
-            unsafe { (fmu.api.fmi2SetReal)(fmu.c, &abi::vr("F_y"), 1, &2000.0) };
+        for i in 0..20_000 {
+            // A new value every time: an unchanged input would leave the outputs cached.
+            let f_y = 2000.0 + (i % 2) as f64;
+            unsafe { (fmu.api.fmi2SetReal)(fmu.c, &abi::vr("F_y"), 1, &f_y) };
             unsafe { (fmu.api.fmi2GetReal)(fmu.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr()) };
         }
         t.elapsed().as_secs_f64() / 20_000.0 * 1e9
