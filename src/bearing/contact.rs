@@ -7,6 +7,7 @@
 //! `sin_cos` calls plus a few multiplications and two square roots per ball.
 
 use nalgebra::{Matrix3, Vector3};
+use wide::f64x2;
 
 use super::params::BearingParams;
 
@@ -61,12 +62,41 @@ struct BallState {
     /// Radial and axial components of the loaded centre distance, eq. 4–5.
     delta_r: f64,
     delta_z: f64,
-    /// Loaded centre distance A_ij, eq. 6.
+    /// Loaded centre distance A_ij, eq. 6, and 1/A_ij.
     centre_distance: f64,
-    /// Contact deformation δ_ij > 0 (only loaded balls are visited).
+    inv_centre_distance: f64,
+    /// Contact deformation δ_ij > 0 (only loaded balls are visited), and √δ_ij.
     deformation: f64,
+    root: f64,
     /// ∂(A − A0)/∂θ_s: how fast the waviness under the ball changes with the shaft angle.
     reduction_rate: f64,
+}
+
+/// The trigonometry every ball shares at one shaft angle (see [`Bearing::phases`]).
+#[derive(Clone, Copy, Debug)]
+struct Phases {
+    /// sin, cos of the cage angle ψ_c.
+    sin_c: f64,
+    cos_c: f64,
+    /// sin, cos of N_irw·(ψ_c − θ_s) + θ0_irw.
+    sin_pi: f64,
+    cos_pi: f64,
+    /// sin, cos of N_orw·ψ_c + θ0_orw.
+    sin_po: f64,
+    cos_po: f64,
+}
+
+/// One ball's geometry up to the contact test (see [`Bearing::approach`]).
+#[derive(Clone, Copy, Debug)]
+struct Approach {
+    sin_psi: f64,
+    cos_psi: f64,
+    row_sign: f64,
+    /// Radial and axial components of the loaded centre distance, eq. 4–5.
+    delta_r: f64,
+    delta_z: f64,
+    /// A_ij² − A²: > 0 when the ball is loaded.
+    excess: f64,
 }
 
 /// F_b and its derivatives at one configuration: what the Jacobian of the equations of
@@ -98,7 +128,7 @@ pub struct Bearing {
     offsets: Vec<BallOffset>,
 }
 
-/// What [`Bearing::sweep`] does with each loaded ball. Closures are visitors; the
+/// What [`Bearing::sweep_with`] does with each loaded ball. Closures are visitors; the
 /// Jacobian's is a struct, whose method can be forced inline into the ball loop (LLVM
 /// keeps a closure that large as a call per ball).
 trait VisitBall {
@@ -197,122 +227,144 @@ impl Bearing {
     /// Visits every loaded ball at displacement `q` and shaft angle `theta_s`.
     #[inline(always)]
     fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, visit: impl VisitBall) {
-        self.sweep(q, theta_s, |_, excess| excess > 0.0, visit);
+        // One loop per combination of wavinesses, so that the loop does not test for them.
+        match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
+            (false, false) => self.sweep_with::<false, false>(q, theta_s, visit),
+            (true, false) => self.sweep_with::<true, false>(q, theta_s, visit),
+            (false, true) => self.sweep_with::<false, true>(q, theta_s, visit),
+            (true, true) => self.sweep_with::<true, true>(q, theta_s, visit),
+        }
     }
 
     /// The contact function A_ij² − A² of every ball (> 0: loaded), into `out[k]`:
     /// where it changes sign the equations of motion stop being smooth.
     pub fn contact_functions(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
         debug_assert_eq!(out.len(), self.offsets.len());
-        self.sweep(
-            q,
-            theta_s,
-            |k, excess| {
-                if let Some(slot) = out.get_mut(k) {
-                    *slot = excess;
-                }
-                false
-            },
-            |_: &BallState| {},
-        );
-    }
-
-    /// The geometry of every ball: `each(k, A_ij² − A²)` for all of them, and `visit` for
-    /// those where `each` returns true, which must be loaded ones.
-    #[inline(always)]
-    fn sweep(&self, q: &Vector3<f64>, theta_s: f64, each: impl FnMut(usize, f64) -> bool, visit: impl VisitBall) {
-        // One loop per combination of wavinesses, so that the loop does not test for them.
         match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
-            (false, false) => self.sweep_with::<false, false>(q, theta_s, each, visit),
-            (true, false) => self.sweep_with::<true, false>(q, theta_s, each, visit),
-            (false, true) => self.sweep_with::<false, true>(q, theta_s, each, visit),
-            (true, true) => self.sweep_with::<true, true>(q, theta_s, each, visit),
+            (false, false) => self.contact_functions_with::<false, false>(q, theta_s, out),
+            (true, false) => self.contact_functions_with::<true, false>(q, theta_s, out),
+            (false, true) => self.contact_functions_with::<false, true>(q, theta_s, out),
+            (true, true) => self.contact_functions_with::<true, true>(q, theta_s, out),
         }
     }
 
     #[inline(always)]
-    fn sweep_with<const INNER: bool, const OUTER: bool>(
-        &self,
-        q: &Vector3<f64>,
-        theta_s: f64,
-        mut each: impl FnMut(usize, f64) -> bool,
-        mut visit: impl VisitBall,
-    ) {
+    fn contact_functions_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
+        let ph = self.phases::<INNER, OUTER>(theta_s);
+        for (slot, o) in out.iter_mut().zip(&self.offsets) {
+            *slot = self.approach::<INNER, OUTER>(o, &ph, q).excess;
+        }
+    }
+
+    /// The trigonometry shared by every ball at shaft angle θ_s: the cage angle and the
+    /// phases of the waviness terms (eq. 9, 11, 12).
+    #[inline(always)]
+    fn phases<const INNER: bool, const OUTER: bool>(&self, theta_s: f64) -> Phases {
         let p = &self.params;
-        let a = self.centre_distance;
         let psi_c = self.cage_angle(theta_s);
         let (sin_c, cos_c) = psi_c.sin_cos();
-        let (inner, outer) = (INNER, OUTER);
-        // Phases of the waviness terms common to all balls (eq. 9, 12).
-        let (sin_pi, cos_pi) = if inner {
-            (p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw).sin_cos()
-        } else {
-            (0.0, 0.0)
-        };
-        let (sin_po, cos_po) = if outer {
-            (p.n_orw as f64 * psi_c + p.theta0_orw).sin_cos()
-        } else {
-            (0.0, 0.0)
-        };
-        let (c0, s0) = (self.cos_alpha_0, self.sin_alpha_0);
-        for (k, o) in self.offsets.iter().enumerate() {
-            let sin_psi = sin_c * o.cos_phi + cos_c * o.sin_phi;
-            let cos_psi = cos_c * o.cos_phi - sin_c * o.sin_phi;
-            // A − A0: clearance and waviness, eq. 8, 9, 12.
-            let mut reduction = 0.5 * p.p_n;
-            if inner {
-                reduction += p.p_irw * (sin_pi * o.cos_inner + cos_pi * o.sin_inner);
+        let (sin_pi, cos_pi) = if INNER { (p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw).sin_cos() } else { (0.0, 0.0) };
+        let (sin_po, cos_po) = if OUTER { (p.n_orw as f64 * psi_c + p.theta0_orw).sin_cos() } else { (0.0, 0.0) };
+        Phases { sin_c, cos_c, sin_pi, cos_pi, sin_po, cos_po }
+    }
+
+    /// One ball's geometry up to the contact test: azimuth, clearance and waviness, and
+    /// A_ij² − A² (eq. 4–9, 12).
+    #[inline(always)]
+    fn approach<const INNER: bool, const OUTER: bool>(&self, o: &BallOffset, ph: &Phases, q: &Vector3<f64>) -> Approach {
+        let p = &self.params;
+        let a = self.centre_distance;
+        let sin_psi = ph.sin_c * o.cos_phi + ph.cos_c * o.sin_phi;
+        let cos_psi = ph.cos_c * o.cos_phi - ph.sin_c * o.sin_phi;
+        // A − A0: clearance and waviness, eq. 8, 9, 12.
+        let mut reduction = 0.5 * p.p_n;
+        if INNER {
+            reduction += p.p_irw * (ph.sin_pi * o.cos_inner + ph.cos_pi * o.sin_inner);
+        }
+        if OUTER {
+            reduction += p.p_orw * (ph.sin_po * o.cos_outer + ph.cos_po * o.sin_outer);
+        }
+        let radial = q.x * sin_psi + q.y * cos_psi;
+        let axial = o.row_sign * q.z;
+        // δ = A_ij − A (eq. 2) is formed without subtracting two numbers near A:
+        // A_ij² − A² = −reduction·(2A − reduction) + 2·A0·(cos α0·radial + sin α0·axial)
+        // + radial² + axial², and its sign alone decides contact.
+        let a0 = a - reduction;
+        let excess = -reduction * (2.0 * a - reduction)
+            + 2.0 * a0 * (self.cos_alpha_0 * radial + self.sin_alpha_0 * axial)
+            + radial * radial
+            + axial * axial;
+        Approach {
+            sin_psi,
+            cos_psi,
+            row_sign: o.row_sign,
+            // eq. 4 and 5
+            delta_r: a0 * self.cos_alpha_0 + radial,
+            delta_z: a0 * self.sin_alpha_0 + axial,
+            excess,
+        }
+    }
+
+    /// The loop over the balls. They go two at a time (ball j of both rows): the square
+    /// roots and divisions of the contact law, whose long dependency chains bound the
+    /// loop, are packed two-lane instructions; a pair with no loaded ball costs only its
+    /// contact test.
+    #[inline(always)]
+    fn sweep_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, theta_s: f64, mut visit: impl VisitBall) {
+        let p = &self.params;
+        let ph = self.phases::<INNER, OUTER>(theta_s);
+        // 2·N_b offsets: an even count, row 1 then row 2 of each ball index.
+        for (j, pair) in self.offsets.chunks_exact(2).enumerate() {
+            let b = [self.approach::<INNER, OUTER>(&pair[0], &ph, q), self.approach::<INNER, OUTER>(&pair[1], &ph, q)];
+            if !(b[0].excess > 0.0 || b[1].excess > 0.0) {
+                continue;
             }
-            if outer {
-                reduction += p.p_orw * (sin_po * o.cos_outer + cos_po * o.sin_outer);
-            }
-            let a0 = a - reduction;
-            let radial = q.x * sin_psi + q.y * cos_psi;
-            let axial = o.row_sign * q.z;
-            // δ = A_ij − A (eq. 2) is formed without subtracting two numbers near A:
-            // A_ij² − A² = −reduction·(2A − reduction) + 2·A0·(cos α0·radial + sin α0·axial)
-            // + radial² + axial², and its sign alone decides contact.
-            let excess = -reduction * (2.0 * a - reduction)
-                + 2.0 * a0 * (c0 * radial + s0 * axial)
-                + radial * radial
-                + axial * axial;
-            if each(k, excess) && excess > 0.0 {
-                let delta_r = a0 * c0 + radial; // eq. 4
-                let delta_z = a0 * s0 + axial; // eq. 5
-                let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt(); // eq. 6
-                let deformation = excess / (centre_distance + a);
+            let lanes = |f: fn(&Approach) -> f64| f64x2::new([f(&b[0]), f(&b[1])]);
+            let (delta_r, delta_z) = (lanes(|b| b.delta_r), lanes(|b| b.delta_z));
+            // eq. 6, then δ = (A_ij² − A²)/(A_ij + A), 0 on an unloaded lane (eq. 2).
+            let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt();
+            let deformation = lanes(|b| b.excess).max(f64x2::ZERO) / (centre_distance + self.centre_distance);
+            let root = deformation.sqrt();
+            let inv_a = f64x2::ONE / centre_distance;
+            let (centre_distance, deformation) = (centre_distance.to_array(), deformation.to_array());
+            let (root, inv_a) = (root.to_array(), inv_a.to_array());
+            for (i, (b, o)) in b.iter().zip(pair).enumerate() {
+                if !(b.excess > 0.0) {
+                    continue;
+                }
                 // The inner race turns with the shaft relative to the cage, the outer one
                 // stands still: d(ψ − θ_s)/dθ_s = ω_c/ω_s − 1 and dψ/dθ_s = ω_c/ω_s.
                 let mut reduction_rate = 0.0;
-                if inner {
-                    let cos_w = cos_pi * o.cos_inner - sin_pi * o.sin_inner;
+                if INNER {
+                    let cos_w = ph.cos_pi * o.cos_inner - ph.sin_pi * o.sin_inner;
                     reduction_rate += p.p_irw * p.n_irw as f64 * (self.cage_ratio - 1.0) * cos_w;
                 }
-                if outer {
-                    let cos_w = cos_po * o.cos_outer - sin_po * o.sin_outer;
+                if OUTER {
+                    let cos_w = ph.cos_po * o.cos_outer - ph.sin_po * o.sin_outer;
                     reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
                 }
                 visit.visit(&BallState {
-                    k,
-                    sin_psi,
-                    cos_psi,
-                    row_sign: o.row_sign,
-                    delta_r,
-                    delta_z,
-                    centre_distance,
-                    deformation,
+                    k: 2 * j + i,
+                    sin_psi: b.sin_psi,
+                    cos_psi: b.cos_psi,
+                    row_sign: b.row_sign,
+                    delta_r: b.delta_r,
+                    delta_z: b.delta_z,
+                    centre_distance: centre_distance[i],
+                    inv_centre_distance: inv_a[i],
+                    deformation: deformation[i],
+                    root: root[i],
                     reduction_rate,
                 });
             }
         }
     }
 
-    /// Contact load Q = K·δ^1.5 (eq. 7) and its derivative dQ/dδ = 1.5·K·δ^0.5.
+    /// Contact load Q = K·δ^1.5 (eq. 7) and its derivative dQ/dδ = 1.5·K·δ^0.5 of a loaded ball.
     #[inline(always)]
-    fn hertz(&self, deformation: f64) -> (f64, f64) {
-        let root = deformation.sqrt();
+    fn hertz(&self, b: &BallState) -> (f64, f64) {
         let k = self.params.k_contact;
-        (k * deformation * root, 1.5 * k * root)
+        (k * b.deformation * b.root, 1.5 * k * b.root)
     }
 
     /// The stiffness terms of one loaded ball: g = Q/A_ij, h = (dQ/dδ − g)/A_ij² and
@@ -320,8 +372,8 @@ impl Bearing {
     /// tangent stiffness g·J + h·d dᵀ (MODEL.md §2).
     #[inline(always)]
     fn stiffness_terms(&self, b: &BallState) -> (f64, f64, Vector3<f64>) {
-        let (load, slope) = self.hertz(b.deformation);
-        let inv_a = 1.0 / b.centre_distance;
+        let (load, slope) = self.hertz(b);
+        let inv_a = b.inv_centre_distance;
         let g = load * inv_a;
         let h = (slope - g) * inv_a * inv_a;
         (g, h, Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z))
@@ -331,10 +383,9 @@ impl Bearing {
     pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
         let mut f = Vector3::zeros();
         self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
-            let (load, _) = self.hertz(b.deformation);
             // Q·(cos α sin ψ, cos α cos ψ, (−1)^i sin α) with cos α = δr/A_ij, sin α = δz/A_ij.
-            let g = load / b.centre_distance;
-            f += g * Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z);
+            let (g, _, d) = self.stiffness_terms(b);
+            f += g * d;
         });
         f
     }
@@ -408,9 +459,10 @@ impl Bearing {
         let j = Matrix3::new(s * s, s * c, 0.0, s * c, c * c, 0.0, 0.0, 0.0, 1.0);
         out.force += g * d;
         out.tangent += g * j + h * (d * d.transpose());
-        let root = b.deformation.max(JACOBIAN_MIN_DEFORMATION).sqrt();
+        // √max(δ, JACOBIAN_MIN_DEFORMATION), from the √δ the sweep has taken.
+        let root = b.root.max(JACOBIAN_MIN_DEFORMATION.sqrt());
         let a_ij = b.centre_distance;
-        let inv_a = 1.0 / a_ij;
+        let inv_a = b.inv_centre_distance;
         let h_prime = 0.75 * k / (root * a_ij * a_ij) - 3.0 * h * inv_a;
         // ∂K_t,kk/∂q_m = d_m·(h·J_kk + h'·d_k²/A_ij) + 2h·d_k·J_km; J_km ≠ 0 only
         // within the radial block (k, m < 2) and at (z, z).
@@ -496,7 +548,7 @@ impl Bearing {
         self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             let ball = &mut balls[b.k];
             ball.deformation = b.deformation;
-            ball.load = self.hertz(b.deformation).0;
+            ball.load = self.hertz(b).0;
             ball.contact_angle = b.delta_z.atan2(b.delta_r);
         });
         balls
@@ -507,7 +559,7 @@ impl Bearing {
         let mut s = ContactSummary::default();
         self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
             s.loaded_balls[b.k % 2] += 1;
-            s.max_load = s.max_load.max(self.hertz(b.deformation).0);
+            s.max_load = s.max_load.max(self.hertz(b).0);
         });
         s
     }
@@ -516,7 +568,7 @@ impl Bearing {
     pub fn contact_energy(&self, q: &Vector3<f64>, theta_s: f64) -> f64 {
         let mut e = 0.0;
         self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
-            e += 0.4 * self.params.k_contact * b.deformation * b.deformation * b.deformation.sqrt();
+            e += 0.4 * self.params.k_contact * b.deformation * b.deformation * b.root;
         });
         e
     }
@@ -549,6 +601,60 @@ mod tests {
         let b = Bearing::new(BearingParams { p_n: 10e-6, ..Default::default() });
         let f = b.restoring_force(&Vector3::new(1e-6, -2e-6, 1e-6), 0.3);
         assert_eq!(f, Vector3::zeros());
+    }
+
+    /// F_b of eq. 4–13 written out one ball at a time, as MODEL.md prints it.
+    fn restoring_force_as_printed(p: &BearingParams, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
+        let a = (p.f_ir + p.f_or - 1.0) * p.d_b;
+        let omega_ratio = (p.f_or - 1.0) / (2.0 * p.f_or - 1.0);
+        let mut f = Vector3::zeros();
+        for i in 1..=2 {
+            let sign = if i == 1 { -1.0 } else { 1.0 };
+            for j in 0..p.n_b {
+                let psi = p.psi_0
+                    + std::f64::consts::PI * (2 * j + i - 1) as f64 / p.n_b as f64
+                    + omega_ratio * (theta_s - p.theta0_s);
+                let a0 = a - p.p_n / 2.0
+                    - p.p_irw * (p.n_irw as f64 * (psi - theta_s) + p.theta0_irw).sin()
+                    - p.p_orw * (p.n_orw as f64 * psi + p.theta0_orw).sin();
+                let dr = a0 * p.alpha_0.cos() + q.x * psi.sin() + q.y * psi.cos();
+                let dz = a0 * p.alpha_0.sin() + sign * q.z;
+                let a_ij = dr.hypot(dz);
+                let delta = (a_ij - a).max(0.0);
+                let load = p.k_contact * delta.powf(1.5);
+                f += load * Vector3::new(dr / a_ij * psi.sin(), dr / a_ij * psi.cos(), sign * dz / a_ij);
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn paired_ball_loop_equals_the_printed_law_ball_by_ball() {
+        // Odd and even N_b, both wavinesses, and loads that leave some pairs half loaded.
+        for (n_b, q) in [(7, Vector3::new(4e-6, 15e-6, 3e-6)), (11, Vector3::new(-2e-6, 6e-6, -8e-6)), (16, Vector3::new(9e-6, -3e-6, 1e-6))] {
+            let p = BearingParams {
+                n_b,
+                p_n: 2e-6,
+                p_irw: 1.5e-6,
+                n_irw: 5,
+                theta0_irw: 0.4,
+                p_orw: 1e-6,
+                n_orw: 9,
+                theta0_orw: -1.1,
+                psi_0: 0.2,
+                ..Default::default()
+            };
+            let b = Bearing::new(p.clone());
+            for theta in [0.0, 0.77, 3.9] {
+                let printed = restoring_force_as_printed(&p, &q, theta);
+                let (f, _) = b.restoring_force_and_tangent_diagonal(&q, theta);
+                let loaded = b.contact_summary(&q, theta).loaded_balls;
+                assert!(loaded[0] + loaded[1] > 0 && loaded[0] + loaded[1] < 2 * n_b, "{loaded:?}");
+                assert!((f - printed).norm() <= 1e-9 * printed.norm(), "N_b {n_b}, θ {theta}: {f} vs {printed}");
+                assert_eq!(f, b.restoring_force(&q, theta));
+                assert_eq!(f, b.contact_jacobian(&q, theta).force);
+            }
+        }
     }
 
     #[test]
