@@ -3,27 +3,34 @@
 //!
 //! Every ball angle is ψ_c + φ_k with φ_k = π·k/N_b, k = 0..2N_b: even k are
 //! row 1, odd k row 2 (eq. 11). The trigonometry of φ_k (and of N_w·φ_k for
-//! waviness) is tabulated once per parameter set, so one evaluation costs three
-//! `sin_cos` calls plus a few multiplications and two square roots per ball.
+//! waviness) is tabulated once per parameter set, so one evaluation costs one or two
+//! packed `sin_cos` ([`Bearing::angles`]) plus a few multiplications per ball, and
+//! two square roots and two divisions per loaded ball.
+//!
+//! The loop ([`Bearing::sweep_with`]) takes ball j of both rows together, as the two
+//! lanes of a `wide::f64x2`: every operation of the contact law is one packed
+//! instruction for both balls, and every sum is kept per lane and added once at the
+//! end. An unloaded lane has δ = 0, so it contributes exactly nothing.
 
 use nalgebra::{Matrix3, Vector3};
-use wide::f64x2;
+use wide::{f64x2, CmpGt};
 
 use super::params::BearingParams;
 
-/// Precomputed trigonometry of one ball's fixed offset φ_k within the cage.
-#[derive(Clone, Copy, Debug, Default)]
-struct BallOffset {
-    cos_phi: f64,
-    sin_phi: f64,
+/// Precomputed trigonometry of the fixed offsets φ_k within the cage of ball j of both
+/// rows: lane 0 is row 1 (k = 2j), lane 1 row 2 (k = 2j + 1).
+#[derive(Clone, Copy, Debug)]
+struct BallPair {
+    cos_phi: f64x2,
+    sin_phi: f64x2,
     /// cos, sin of N_irw·φ_k.
-    cos_inner: f64,
-    sin_inner: f64,
+    cos_inner: f64x2,
+    sin_inner: f64x2,
     /// cos, sin of N_orw·φ_k.
-    cos_outer: f64,
-    sin_outer: f64,
+    cos_outer: f64x2,
+    sin_outer: f64x2,
     /// (−1)^i for row i: −1 for row 1, +1 for row 2.
-    row_sign: f64,
+    row_sign: f64x2,
 }
 
 /// One ball's contact, as callers see it.
@@ -52,51 +59,99 @@ pub struct ContactSummary {
     pub max_load: f64,
 }
 
-/// The geometry of one ball at one configuration, shared by every consumer.
+/// The geometry of ball j of both rows at one configuration, shared by every consumer:
+/// lane 0 is row 1 (ball k = 2j), lane 1 row 2 (k = 2j + 1). At least one lane is
+/// loaded; an unloaded lane has δ = √δ = 0, so its g and h are 0 and it adds nothing
+/// to any sum.
 #[derive(Clone, Copy, Debug)]
 struct BallState {
-    k: usize,
-    sin_psi: f64,
-    cos_psi: f64,
-    row_sign: f64,
+    j: usize,
+    /// All ones on a loaded lane.
+    loaded: f64x2,
+    sin_psi: f64x2,
+    cos_psi: f64x2,
+    row_sign: f64x2,
     /// Radial and axial components of the loaded centre distance, eq. 4–5.
-    delta_r: f64,
-    delta_z: f64,
+    delta_r: f64x2,
+    delta_z: f64x2,
     /// Loaded centre distance A_ij, eq. 6, and 1/A_ij.
-    centre_distance: f64,
-    inv_centre_distance: f64,
-    /// Contact deformation δ_ij > 0 (only loaded balls are visited), and √δ_ij.
-    deformation: f64,
-    root: f64,
+    centre_distance: f64x2,
+    inv_centre_distance: f64x2,
+    /// Contact deformation δ_ij, and √δ_ij.
+    deformation: f64x2,
+    root: f64x2,
     /// ∂(A − A0)/∂θ_s: how fast the waviness under the ball changes with the shaft angle.
-    reduction_rate: f64,
+    reduction_rate: f64x2,
 }
 
-/// The trigonometry every ball shares at one shaft angle (see [`Bearing::phases`]).
-#[derive(Clone, Copy, Debug)]
-struct Phases {
-    /// sin, cos of the cage angle ψ_c.
+impl BallState {
+    /// The loaded lanes: (ball index k, lane).
+    fn loaded_lanes(&self) -> impl Iterator<Item = (usize, usize)> {
+        let mask = self.loaded.move_mask();
+        let j = self.j;
+        (0..2).filter(move |i| mask & (1 << i) != 0).map(move |i| (2 * j + i, i))
+    }
+}
+
+/// Per-lane sums of a 3-vector and of a 3×3 matrix; the lanes are added once, at the end.
+type Lanes3 = [f64x2; 3];
+type Lanes33 = [[f64x2; 3]; 3];
+
+fn sum_lanes3(x: &Lanes3) -> Vector3<f64> {
+    Vector3::new(x[0].reduce_add(), x[1].reduce_add(), x[2].reduce_add())
+}
+
+fn sum_lanes33(x: &Lanes33) -> Matrix3<f64> {
+    Matrix3::from_fn(|r, c| x[r][c].reduce_add())
+}
+
+/// The trigonometry of one shaft angle θ_s that every ball and the unbalance share
+/// (see [`Bearing::angles`]): θ_s itself, the cage angle ψ_c, and the phases of the
+/// waviness terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Angles {
+    /// sin, cos of θ_s (eq. 24: the direction of the unbalance force).
+    pub sin_theta: f64,
+    pub cos_theta: f64,
+    /// sin, cos of the cage angle ψ_c (eq. 11).
     sin_c: f64,
     cos_c: f64,
-    /// sin, cos of N_irw·(ψ_c − θ_s) + θ0_irw.
+    /// sin, cos of N_irw·(ψ_c − θ_s) + θ0_irw (eq. 9).
     sin_pi: f64,
     cos_pi: f64,
-    /// sin, cos of N_orw·ψ_c + θ0_orw.
+    /// sin, cos of N_orw·ψ_c + θ0_orw (eq. 12).
     sin_po: f64,
     cos_po: f64,
 }
 
-/// One ball's geometry up to the contact test (see [`Bearing::approach`]).
+/// Up to this |angle| (rad) [`sin_cos_pair`] uses the packed polynomial: within 2.3e-16
+/// of libm's sin and cos there, measured over 8·10^6 arguments up to 1e7 rad. Beyond it,
+/// libm.
+const PACKED_TRIG_LIMIT: f64 = 1e7;
+
+/// (sin a, sin b), (cos a, cos b) in one packed evaluation: two libm `sin_cos` calls
+/// cost 1.7× as much.
+#[inline(always)]
+fn sin_cos_pair(a: f64, b: f64) -> ([f64; 2], [f64; 2]) {
+    if a.abs() < PACKED_TRIG_LIMIT && b.abs() < PACKED_TRIG_LIMIT {
+        let (s, c) = f64x2::new([a, b]).sin_cos();
+        (s.to_array(), c.to_array())
+    } else {
+        let ((sa, ca), (sb, cb)) = (a.sin_cos(), b.sin_cos());
+        ([sa, sb], [ca, cb])
+    }
+}
+
+/// The geometry of a [`BallPair`] up to the contact test (see [`Bearing::approach`]).
 #[derive(Clone, Copy, Debug)]
 struct Approach {
-    sin_psi: f64,
-    cos_psi: f64,
-    row_sign: f64,
+    sin_psi: f64x2,
+    cos_psi: f64x2,
     /// Radial and axial components of the loaded centre distance, eq. 4–5.
-    delta_r: f64,
-    delta_z: f64,
+    delta_r: f64x2,
+    delta_z: f64x2,
     /// A_ij² − A²: > 0 when the ball is loaded.
-    excess: f64,
+    excess: f64x2,
 }
 
 /// F_b and its derivatives at one configuration: what the Jacobian of the equations of
@@ -125,7 +180,8 @@ pub struct Bearing {
     cage_ratio: f64,
     cos_alpha_0: f64,
     sin_alpha_0: f64,
-    offsets: Vec<BallOffset>,
+    /// Ball j of both rows, j = 0..N_b.
+    pairs: Vec<BallPair>,
 }
 
 /// What [`Bearing::sweep_with`] does with each loaded ball. Closures are visitors; the
@@ -142,17 +198,22 @@ impl<F: FnMut(&BallState)> VisitBall for F {
     }
 }
 
-/// Accumulates [`Bearing::contact_jacobian`] over the loaded balls.
+/// Accumulates [`Bearing::contact_jacobian`] over the loaded balls, per lane.
 struct JacobianSum<'a> {
     bearing: &'a Bearing,
-    q: &'a Vector3<f64>,
-    out: &'a mut ContactJacobian,
+    q: Vector3<f64>,
+    force: Lanes3,
+    tangent: Lanes33,
+    diagonal_by_displacement: Lanes33,
+    force_by_angle: Lanes3,
+    diagonal_by_angle: Lanes3,
 }
 
-impl VisitBall for JacobianSum<'_> {
+impl VisitBall for &mut JacobianSum<'_> {
     #[inline(always)]
     fn visit(&mut self, b: &BallState) {
-        self.bearing.add_ball_jacobian(b, self.q, self.out);
+        let (bearing, q) = (self.bearing, self.q);
+        bearing.add_ball_jacobian(b, &q, self);
     }
 }
 
@@ -160,20 +221,24 @@ impl Bearing {
     /// Derives the geometry tables. The parameters must have passed `validate()`.
     pub fn new(params: BearingParams) -> Self {
         let n_b = params.n_b;
-        let offsets = (0..2 * n_b)
-            .map(|k| {
-                let phi = std::f64::consts::PI * k as f64 / n_b as f64;
-                let (sin_phi, cos_phi) = phi.sin_cos();
-                let (sin_inner, cos_inner) = (params.n_irw as f64 * phi).sin_cos();
-                let (sin_outer, cos_outer) = (params.n_orw as f64 * phi).sin_cos();
-                BallOffset {
-                    cos_phi,
-                    sin_phi,
-                    cos_inner,
-                    sin_inner,
-                    cos_outer,
-                    sin_outer,
-                    row_sign: if k % 2 == 0 { -1.0 } else { 1.0 },
+        let offset = |k: usize| {
+            let phi = std::f64::consts::PI * k as f64 / n_b as f64;
+            let (sin_inner, cos_inner) = (params.n_irw as f64 * phi).sin_cos();
+            let (sin_outer, cos_outer) = (params.n_orw as f64 * phi).sin_cos();
+            (phi.sin_cos(), (sin_inner, cos_inner), (sin_outer, cos_outer))
+        };
+        let pairs = (0..n_b)
+            .map(|j| {
+                let rows = [offset(2 * j), offset(2 * j + 1)];
+                let lanes = |f: fn(&((f64, f64), (f64, f64), (f64, f64))) -> f64| f64x2::new([f(&rows[0]), f(&rows[1])]);
+                BallPair {
+                    sin_phi: lanes(|o| o.0 .0),
+                    cos_phi: lanes(|o| o.0 .1),
+                    sin_inner: lanes(|o| o.1 .0),
+                    cos_inner: lanes(|o| o.1 .1),
+                    sin_outer: lanes(|o| o.2 .0),
+                    cos_outer: lanes(|o| o.2 .1),
+                    row_sign: f64x2::new([-1.0, 1.0]),
                 }
             })
             .collect();
@@ -185,7 +250,7 @@ impl Bearing {
             cage_ratio: (r_or - d_b) / (2.0 * r_or - d_b),
             cos_alpha_0,
             sin_alpha_0,
-            offsets,
+            pairs,
             params,
         }
     }
@@ -196,7 +261,7 @@ impl Bearing {
 
     /// Number of balls, both rows.
     pub fn ball_count(&self) -> usize {
-        self.offsets.len()
+        2 * self.pairs.len()
     }
 
     /// Unloaded centre distance A (m), eq. 3.
@@ -226,20 +291,20 @@ impl Bearing {
 
     /// Visits every loaded ball at displacement `q` and shaft angle `theta_s`.
     #[inline(always)]
-    fn for_each_loaded_ball(&self, q: &Vector3<f64>, theta_s: f64, visit: impl VisitBall) {
+    fn for_each_loaded_ball(&self, q: &Vector3<f64>, angles: &Angles, visit: impl VisitBall) {
         // One loop per combination of wavinesses, so that the loop does not test for them.
         match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
-            (false, false) => self.sweep_with::<false, false>(q, theta_s, visit),
-            (true, false) => self.sweep_with::<true, false>(q, theta_s, visit),
-            (false, true) => self.sweep_with::<false, true>(q, theta_s, visit),
-            (true, true) => self.sweep_with::<true, true>(q, theta_s, visit),
+            (false, false) => self.sweep_with::<false, false>(q, angles, visit),
+            (true, false) => self.sweep_with::<true, false>(q, angles, visit),
+            (false, true) => self.sweep_with::<false, true>(q, angles, visit),
+            (true, true) => self.sweep_with::<true, true>(q, angles, visit),
         }
     }
 
     /// The contact function A_ij² − A² of every ball (> 0: loaded), into `out[k]`:
     /// where it changes sign the equations of motion stop being smooth.
     pub fn contact_functions(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
-        debug_assert_eq!(out.len(), self.offsets.len());
+        debug_assert_eq!(out.len(), self.ball_count());
         match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
             (false, false) => self.contact_functions_with::<false, false>(q, theta_s, out),
             (true, false) => self.contact_functions_with::<true, false>(q, theta_s, out),
@@ -250,34 +315,36 @@ impl Bearing {
 
     #[inline(always)]
     fn contact_functions_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
-        let ph = self.phases::<INNER, OUTER>(theta_s);
-        for (slot, o) in out.iter_mut().zip(&self.offsets) {
-            *slot = self.approach::<INNER, OUTER>(o, &ph, q).excess;
+        let ph = self.angles(theta_s);
+        for (slots, o) in out.chunks_exact_mut(2).zip(&self.pairs) {
+            slots.copy_from_slice(&self.approach::<INNER, OUTER>(o, &ph, q).excess.to_array());
         }
     }
 
-    /// The trigonometry shared by every ball at shaft angle θ_s: the cage angle and the
-    /// phases of the waviness terms (eq. 9, 11, 12).
-    #[inline(always)]
-    fn phases<const INNER: bool, const OUTER: bool>(&self, theta_s: f64) -> Phases {
+    /// The trigonometry of shaft angle θ_s that one evaluation needs: two packed
+    /// `sin_cos`, the second only with waviness (eq. 9, 11, 12, 24).
+    pub fn angles(&self, theta_s: f64) -> Angles {
         let p = &self.params;
         let psi_c = self.cage_angle(theta_s);
-        let (sin_c, cos_c) = psi_c.sin_cos();
-        let (sin_pi, cos_pi) = if INNER { (p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw).sin_cos() } else { (0.0, 0.0) };
-        let (sin_po, cos_po) = if OUTER { (p.n_orw as f64 * psi_c + p.theta0_orw).sin_cos() } else { (0.0, 0.0) };
-        Phases { sin_c, cos_c, sin_pi, cos_pi, sin_po, cos_po }
+        let ([sin_c, sin_theta], [cos_c, cos_theta]) = sin_cos_pair(psi_c, theta_s);
+        let ([sin_pi, sin_po], [cos_pi, cos_po]) = if p.p_irw != 0.0 || p.p_orw != 0.0 {
+            sin_cos_pair(p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw, p.n_orw as f64 * psi_c + p.theta0_orw)
+        } else {
+            ([0.0; 2], [0.0; 2])
+        };
+        Angles { sin_theta, cos_theta, sin_c, cos_c, sin_pi, cos_pi, sin_po, cos_po }
     }
 
-    /// One ball's geometry up to the contact test: azimuth, clearance and waviness, and
-    /// A_ij² − A² (eq. 4–9, 12).
+    /// The geometry of ball j of both rows up to the contact test: azimuth, clearance
+    /// and waviness, and A_ij² − A² (eq. 4–9, 12).
     #[inline(always)]
-    fn approach<const INNER: bool, const OUTER: bool>(&self, o: &BallOffset, ph: &Phases, q: &Vector3<f64>) -> Approach {
+    fn approach<const INNER: bool, const OUTER: bool>(&self, o: &BallPair, ph: &Angles, q: &Vector3<f64>) -> Approach {
         let p = &self.params;
         let a = self.centre_distance;
         let sin_psi = ph.sin_c * o.cos_phi + ph.cos_c * o.sin_phi;
         let cos_psi = ph.cos_c * o.cos_phi - ph.sin_c * o.sin_phi;
         // A − A0: clearance and waviness, eq. 8, 9, 12.
-        let mut reduction = 0.5 * p.p_n;
+        let mut reduction = f64x2::splat(0.5 * p.p_n);
         if INNER {
             reduction += p.p_irw * (ph.sin_pi * o.cos_inner + ph.cos_pi * o.sin_inner);
         }
@@ -297,7 +364,6 @@ impl Bearing {
         Approach {
             sin_psi,
             cos_psi,
-            row_sign: o.row_sign,
             // eq. 4 and 5
             delta_r: a0 * self.cos_alpha_0 + radial,
             delta_z: a0 * self.sin_alpha_0 + axial,
@@ -310,84 +376,77 @@ impl Bearing {
     /// loop, are packed two-lane instructions; a pair with no loaded ball costs only its
     /// contact test.
     #[inline(always)]
-    fn sweep_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, theta_s: f64, mut visit: impl VisitBall) {
+    fn sweep_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, ph: &Angles, mut visit: impl VisitBall) {
         let p = &self.params;
-        let ph = self.phases::<INNER, OUTER>(theta_s);
-        // 2·N_b offsets: an even count, row 1 then row 2 of each ball index.
-        for (j, pair) in self.offsets.chunks_exact(2).enumerate() {
-            let b = [self.approach::<INNER, OUTER>(&pair[0], &ph, q), self.approach::<INNER, OUTER>(&pair[1], &ph, q)];
-            if !(b[0].excess > 0.0 || b[1].excess > 0.0) {
+        for (j, o) in self.pairs.iter().enumerate() {
+            let b = self.approach::<INNER, OUTER>(o, &ph, q);
+            let loaded = b.excess.cmp_gt(f64x2::ZERO);
+            if loaded.none() {
                 continue;
             }
-            let lanes = |f: fn(&Approach) -> f64| f64x2::new([f(&b[0]), f(&b[1])]);
-            let (delta_r, delta_z) = (lanes(|b| b.delta_r), lanes(|b| b.delta_z));
             // eq. 6, then δ = (A_ij² − A²)/(A_ij + A), 0 on an unloaded lane (eq. 2).
-            let centre_distance = (delta_r * delta_r + delta_z * delta_z).sqrt();
-            let deformation = lanes(|b| b.excess).max(f64x2::ZERO) / (centre_distance + self.centre_distance);
+            let centre_distance = (b.delta_r * b.delta_r + b.delta_z * b.delta_z).sqrt();
+            let deformation = b.excess.max(f64x2::ZERO) / (centre_distance + self.centre_distance);
             let root = deformation.sqrt();
             let inv_a = f64x2::ONE / centre_distance;
-            let (centre_distance, deformation) = (centre_distance.to_array(), deformation.to_array());
-            let (root, inv_a) = (root.to_array(), inv_a.to_array());
-            for (i, (b, o)) in b.iter().zip(pair).enumerate() {
-                if !(b.excess > 0.0) {
-                    continue;
-                }
-                // The inner race turns with the shaft relative to the cage, the outer one
-                // stands still: d(ψ − θ_s)/dθ_s = ω_c/ω_s − 1 and dψ/dθ_s = ω_c/ω_s.
-                let mut reduction_rate = 0.0;
-                if INNER {
-                    let cos_w = ph.cos_pi * o.cos_inner - ph.sin_pi * o.sin_inner;
-                    reduction_rate += p.p_irw * p.n_irw as f64 * (self.cage_ratio - 1.0) * cos_w;
-                }
-                if OUTER {
-                    let cos_w = ph.cos_po * o.cos_outer - ph.sin_po * o.sin_outer;
-                    reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
-                }
-                visit.visit(&BallState {
-                    k: 2 * j + i,
-                    sin_psi: b.sin_psi,
-                    cos_psi: b.cos_psi,
-                    row_sign: b.row_sign,
-                    delta_r: b.delta_r,
-                    delta_z: b.delta_z,
-                    centre_distance: centre_distance[i],
-                    inv_centre_distance: inv_a[i],
-                    deformation: deformation[i],
-                    root: root[i],
-                    reduction_rate,
-                });
+            // The inner race turns with the shaft relative to the cage, the outer one
+            // stands still: d(ψ − θ_s)/dθ_s = ω_c/ω_s − 1 and dψ/dθ_s = ω_c/ω_s.
+            let mut reduction_rate = f64x2::ZERO;
+            if INNER {
+                let cos_w = ph.cos_pi * o.cos_inner - ph.sin_pi * o.sin_inner;
+                reduction_rate += p.p_irw * p.n_irw as f64 * (self.cage_ratio - 1.0) * cos_w;
             }
+            if OUTER {
+                let cos_w = ph.cos_po * o.cos_outer - ph.sin_po * o.sin_outer;
+                reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
+            }
+            visit.visit(&BallState {
+                j,
+                loaded,
+                sin_psi: b.sin_psi,
+                cos_psi: b.cos_psi,
+                row_sign: o.row_sign,
+                delta_r: b.delta_r,
+                delta_z: b.delta_z,
+                centre_distance,
+                inv_centre_distance: inv_a,
+                deformation,
+                root,
+                reduction_rate,
+            });
         }
     }
 
-    /// Contact load Q = K·δ^1.5 (eq. 7) and its derivative dQ/dδ = 1.5·K·δ^0.5 of a loaded ball.
+    /// Contact load Q = K·δ^1.5 (eq. 7) and its derivative dQ/dδ = 1.5·K·δ^0.5.
     #[inline(always)]
-    fn hertz(&self, b: &BallState) -> (f64, f64) {
+    fn hertz(&self, b: &BallState) -> (f64x2, f64x2) {
         let k = self.params.k_contact;
-        (k * b.deformation * b.root, 1.5 * k * b.root)
+        (k * b.deformation * b.root, (1.5 * k) * b.root)
     }
 
-    /// The stiffness terms of one loaded ball: g = Q/A_ij, h = (dQ/dδ − g)/A_ij² and
+    /// The stiffness terms of a ball: g = Q/A_ij, h = (dQ/dδ − g)/A_ij² and
     /// d = (δr sin ψ, δr cos ψ, (−1)^i δz), so that its force is g·d (eq. 13) and its
     /// tangent stiffness g·J + h·d dᵀ (MODEL.md §2).
     #[inline(always)]
-    fn stiffness_terms(&self, b: &BallState) -> (f64, f64, Vector3<f64>) {
+    fn stiffness_terms(&self, b: &BallState) -> (f64x2, f64x2, Lanes3) {
         let (load, slope) = self.hertz(b);
         let inv_a = b.inv_centre_distance;
         let g = load * inv_a;
         let h = (slope - g) * inv_a * inv_a;
-        (g, h, Vector3::new(b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z))
+        (g, h, [b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z])
     }
 
     /// Restoring force of all balls on the shaft, F_b (eq. 13).
     pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
-        let mut f = Vector3::zeros();
-        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
+        let mut f = Lanes3::default();
+        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
             // Q·(cos α sin ψ, cos α cos ψ, (−1)^i sin α) with cos α = δr/A_ij, sin α = δz/A_ij.
             let (g, _, d) = self.stiffness_terms(b);
-            f += g * d;
+            for k in 0..3 {
+                f[k] += g * d[k];
+            }
         });
-        f
+        sum_lanes3(&f)
     }
 
     /// F_b and the diagonal of the tangent stiffness ∂F_b/∂q: what the equations of motion need.
@@ -396,33 +455,29 @@ impl Bearing {
         q: &Vector3<f64>,
         theta_s: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let mut f = Vector3::zeros();
-        let mut diag = Vector3::zeros();
-        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
+        self.restoring_force_and_tangent_diagonal_at(q, &self.angles(theta_s))
+    }
+
+    /// [`Bearing::restoring_force_and_tangent_diagonal`] with the angles already taken.
+    pub fn restoring_force_and_tangent_diagonal_at(&self, q: &Vector3<f64>, angles: &Angles) -> (Vector3<f64>, Vector3<f64>) {
+        let mut f = Lanes3::default();
+        let mut diag = Lanes3::default();
+        self.for_each_loaded_ball(q, angles, |b: &BallState| {
             let (g, h, d) = self.stiffness_terms(b);
-            f += g * d;
             // g·J + h·d dᵀ on the diagonal; J = e_r e_rᵀ + e_z e_zᵀ.
-            diag += Vector3::new(
-                g * b.sin_psi * b.sin_psi + h * d.x * d.x,
-                g * b.cos_psi * b.cos_psi + h * d.y * d.y,
-                g + h * d.z * d.z,
-            );
+            let j = [b.sin_psi * b.sin_psi, b.cos_psi * b.cos_psi, f64x2::ONE];
+            for k in 0..3 {
+                f[k] += g * d[k];
+                diag[k] += g * j[k] + h * d[k] * d[k];
+            }
         });
-        (f, diag)
+        (sum_lanes3(&f), sum_lanes3(&diag))
     }
 
     /// F_b and the full tangent stiffness ∂F_b/∂q (MODEL.md §2, closed form).
     pub fn restoring_force_and_tangent(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Matrix3<f64>) {
-        let mut f = Vector3::zeros();
-        let mut k_t = Matrix3::zeros();
-        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
-            let (g, h, d) = self.stiffness_terms(b);
-            let e_r = Vector3::new(b.sin_psi, b.cos_psi, 0.0);
-            f += g * d;
-            k_t += g * (e_r * e_r.transpose()) + h * (d * d.transpose());
-            k_t[(2, 2)] += g;
-        });
-        (f, k_t)
+        let out = self.contact_jacobian(q, theta_s);
+        (out.force, out.tangent)
     }
 
     /// F_b, K_t = ∂F_b/∂q, and the derivatives of F_b and of diag(K_t) in θ_s and of
@@ -437,64 +492,83 @@ impl Bearing {
     /// The 1/√δ of a ball that only just touches is capped at δ =
     /// [`JACOBIAN_MIN_DEFORMATION`]: a Jacobian needs the trend, not the singularity.
     pub fn contact_jacobian(&self, q: &Vector3<f64>, theta_s: f64) -> ContactJacobian {
-        let mut out = ContactJacobian {
-            force: Vector3::zeros(),
-            tangent: Matrix3::zeros(),
-            diagonal_by_displacement: Matrix3::zeros(),
-            force_by_angle: Vector3::zeros(),
-            diagonal_by_angle: Vector3::zeros(),
-        };
-        self.for_each_loaded_ball(q, theta_s, JacobianSum { bearing: self, q, out: &mut out });
-        out
+        self.contact_jacobian_at(q, &self.angles(theta_s))
     }
 
-    /// One loaded ball's terms of [`Bearing::contact_jacobian`].
+    /// [`Bearing::contact_jacobian`] with the angles already taken.
+    pub fn contact_jacobian_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactJacobian {
+        let mut sum = JacobianSum {
+            bearing: self,
+            q: *q,
+            force: Lanes3::default(),
+            tangent: Lanes33::default(),
+            diagonal_by_displacement: Lanes33::default(),
+            force_by_angle: Lanes3::default(),
+            diagonal_by_angle: Lanes3::default(),
+        };
+        self.for_each_loaded_ball(q, angles, &mut sum);
+        ContactJacobian {
+            force: sum_lanes3(&sum.force),
+            tangent: sum_lanes33(&sum.tangent),
+            diagonal_by_displacement: sum_lanes33(&sum.diagonal_by_displacement),
+            force_by_angle: sum_lanes3(&sum.force_by_angle),
+            diagonal_by_angle: sum_lanes3(&sum.diagonal_by_angle),
+        }
+    }
+
+    /// One ball pair's terms of [`Bearing::contact_jacobian`].
     #[inline(always)]
-    fn add_ball_jacobian(&self, b: &BallState, q: &Vector3<f64>, out: &mut ContactJacobian) {
+    fn add_ball_jacobian(&self, b: &BallState, q: &Vector3<f64>, out: &mut JacobianSum) {
         let k = self.params.k_contact;
         let (c0, s0) = (self.cos_alpha_0, self.sin_alpha_0);
         let rate = self.cage_ratio;
         let (g, h, d) = self.stiffness_terms(b);
         let (s, c) = (b.sin_psi, b.cos_psi);
-        let j = Matrix3::new(s * s, s * c, 0.0, s * c, c * c, 0.0, 0.0, 0.0, 1.0);
-        out.force += g * d;
-        out.tangent += g * j + h * (d * d.transpose());
-        // √max(δ, JACOBIAN_MIN_DEFORMATION), from the √δ the sweep has taken.
-        let root = b.root.max(JACOBIAN_MIN_DEFORMATION.sqrt());
+        let (zero, one) = (f64x2::ZERO, f64x2::ONE);
+        let j = [[s * s, s * c, zero], [s * c, c * c, zero], [zero, zero, one]];
+        for r in 0..3 {
+            out.force[r] += g * d[r];
+            for m in 0..3 {
+                out.tangent[r][m] += g * j[r][m] + h * d[r] * d[m];
+            }
+        }
+        // √max(δ, JACOBIAN_MIN_DEFORMATION), from the √δ the sweep has taken; h' is 0 on
+        // an unloaded lane like g and h.
+        let root = b.root.max(f64x2::splat(JACOBIAN_MIN_DEFORMATION.sqrt()));
         let a_ij = b.centre_distance;
         let inv_a = b.inv_centre_distance;
-        let h_prime = 0.75 * k / (root * a_ij * a_ij) - 3.0 * h * inv_a;
+        let h_prime = b.loaded.blend((0.75 * k) / (root * a_ij * a_ij) - 3.0 * h * inv_a, zero);
         // ∂K_t,kk/∂q_m = d_m·(h·J_kk + h'·d_k²/A_ij) + 2h·d_k·J_km; J_km ≠ 0 only
         // within the radial block (k, m < 2) and at (z, z).
-        let along = Vector3::new(
-            h * j[(0, 0)] + h_prime * inv_a * d.x * d.x,
-            h * j[(1, 1)] + h_prime * inv_a * d.y * d.y,
-            h * j[(2, 2)] + h_prime * inv_a * d.z * d.z,
-        );
-        out.diagonal_by_displacement += along * d.transpose();
+        for r in 0..3 {
+            let along = h * j[r][r] + h_prime * inv_a * d[r] * d[r];
+            for m in 0..3 {
+                out.diagonal_by_displacement[r][m] += along * d[m];
+            }
+        }
         let two_h = 2.0 * h;
-        out.diagonal_by_displacement[(0, 0)] += two_h * d.x * j[(0, 0)];
-        out.diagonal_by_displacement[(0, 1)] += two_h * d.x * j[(0, 1)];
-        out.diagonal_by_displacement[(1, 0)] += two_h * d.y * j[(1, 0)];
-        out.diagonal_by_displacement[(1, 1)] += two_h * d.y * j[(1, 1)];
-        out.diagonal_by_displacement[(2, 2)] += two_h * d.z;
+        out.diagonal_by_displacement[0][0] += two_h * d[0] * j[0][0];
+        out.diagonal_by_displacement[0][1] += two_h * d[0] * j[0][1];
+        out.diagonal_by_displacement[1][0] += two_h * d[1] * j[1][0];
+        out.diagonal_by_displacement[1][1] += two_h * d[1] * j[1][1];
+        out.diagonal_by_displacement[2][2] += two_h * d[2];
         // θ_s: δr, δz and ψ move; A_ij follows.
         let radial_rate = rate * (q.x * c - q.y * s);
         let delta_r_rate = radial_rate - b.reduction_rate * c0;
-        let delta_z_rate = -b.reduction_rate * s0;
+        let delta_z_rate = zero - b.reduction_rate * s0;
         let a_rate = (b.delta_r * delta_r_rate + b.delta_z * delta_z_rate) * inv_a;
         let g_rate = h * a_ij * a_rate;
         let h_rate = h_prime * a_rate;
-        let d_rate = Vector3::new(
+        let d_rate = [
             delta_r_rate * s + b.delta_r * rate * c,
             delta_r_rate * c - b.delta_r * rate * s,
             b.row_sign * delta_z_rate,
-        );
-        let j_rate = Vector3::new(2.0 * s * c * rate, -2.0 * s * c * rate, 0.0);
-        out.force_by_angle += g_rate * d + g * d_rate;
-        for kk in 0..3 {
-            out.diagonal_by_angle[kk] +=
-                g_rate * j[(kk, kk)] + g * j_rate[kk] + h_rate * d[kk] * d[kk] + 2.0 * h * d[kk] * d_rate[kk];
+        ];
+        let j_rate = [2.0 * s * c * rate, zero - 2.0 * s * c * rate, zero];
+        for r in 0..3 {
+            out.force_by_angle[r] += g_rate * d[r] + g * d_rate[r];
+            out.diagonal_by_angle[r] +=
+                g_rate * j[r][r] + g * j_rate[r] + h_rate * d[r] * d[r] + 2.0 * h * d[r] * d_rate[r];
         }
     }
 
@@ -545,11 +619,14 @@ impl Bearing {
                 contact_angle: f64::NAN,
             })
             .collect();
-        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
-            let ball = &mut balls[b.k];
-            ball.deformation = b.deformation;
-            ball.load = self.hertz(b).0;
-            ball.contact_angle = b.delta_z.atan2(b.delta_r);
+        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
+            let load = self.hertz(b).0.to_array();
+            for (k, i) in b.loaded_lanes() {
+                let ball = &mut balls[k];
+                ball.deformation = b.deformation.to_array()[i];
+                ball.load = load[i];
+                ball.contact_angle = b.delta_z.to_array()[i].atan2(b.delta_r.to_array()[i]);
+            }
         });
         balls
     }
@@ -557,20 +634,23 @@ impl Bearing {
     /// Loaded balls per row and the largest contact load.
     pub fn contact_summary(&self, q: &Vector3<f64>, theta_s: f64) -> ContactSummary {
         let mut s = ContactSummary::default();
-        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
-            s.loaded_balls[b.k % 2] += 1;
-            s.max_load = s.max_load.max(self.hertz(b).0);
+        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
+            let load = self.hertz(b).0.to_array();
+            for (_, i) in b.loaded_lanes() {
+                s.loaded_balls[i] += 1;
+                s.max_load = s.max_load.max(load[i]);
+            }
         });
         s
     }
 
     /// Elastic energy stored in the contacts, Σ (2/5)·K·δ^(5/2) (J).
     pub fn contact_energy(&self, q: &Vector3<f64>, theta_s: f64) -> f64 {
-        let mut e = 0.0;
-        self.for_each_loaded_ball(q, theta_s, |b: &BallState| {
+        let mut e = f64x2::ZERO;
+        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
             e += 0.4 * self.params.k_contact * b.deformation * b.deformation * b.root;
         });
-        e
+        e.reduce_add()
     }
 }
 

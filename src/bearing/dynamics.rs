@@ -5,7 +5,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use super::contact::Bearing;
+use super::contact::{Angles, Bearing};
 use super::params::DampingLaw;
 
 /// Step of the forward difference in θ_s of the Jacobian (rad).
@@ -111,9 +111,14 @@ impl Bearing {
 
     /// External force on the shaft other than the bearing: load, gravity, unbalance.
     pub fn external_force(&self, q: &Vector3<f64>, theta_s: f64, u: &Inputs) -> Vector3<f64> {
+        self.external_force_at(q, &self.angles(theta_s), u)
+    }
+
+    /// [`Bearing::external_force`] with the angles of θ_s already taken.
+    fn external_force_at(&self, q: &Vector3<f64>, angles: &Angles, u: &Inputs) -> Vector3<f64> {
         let p = self.params();
         let f_u = self.unbalance_force(q, u.omega_s);
-        let (s, c) = theta_s.sin_cos();
+        let (s, c) = (angles.sin_theta, angles.cos_theta);
         Vector3::new(u.force.x + f_u * s, u.force.y + p.mass * p.g + f_u * c, u.force.z)
     }
 
@@ -123,14 +128,15 @@ impl Bearing {
         let q = displacement(y);
         let v = velocity(y);
         let theta = shaft_angle(y);
+        let angles = self.angles(theta);
         let p = self.params();
-        let (f_b, diag) = self.restoring_force_and_tangent_diagonal(&q, theta);
+        let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(&q, &angles);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => diag,
             DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &diag),
         };
         let damping = p.sigma * stiffness;
-        let acceleration = self.acceleration(&q, theta, &v, u, &f_b, &damping);
+        let acceleration = self.acceleration(&q, &angles, &v, u, &f_b, &damping);
         Evaluation { restoring_force: f_b, tangent_diagonal: diag, damping, acceleration }
     }
 
@@ -139,13 +145,15 @@ impl Bearing {
     fn acceleration(
         &self,
         q: &Vector3<f64>,
-        theta_s: f64,
+        angles: &Angles,
         v: &Vector3<f64>,
         u: &Inputs,
         f_b: &Vector3<f64>,
         damping: &Vector3<f64>,
     ) -> Vector3<f64> {
-        (self.external_force(q, theta_s, u) - f_b - damping.component_mul(v)) / self.params().mass
+        // One division, off the critical path, instead of three at its end.
+        let inv_m = 1.0 / self.params().mass;
+        (self.external_force_at(q, angles, u) - f_b - damping.component_mul(v)) * inv_m
     }
 
     /// Right-hand side y' = f(t, y) with inputs u(t).
@@ -171,7 +179,8 @@ impl Bearing {
         let q = displacement(y);
         let theta = shaft_angle(y);
         let v = velocity(y);
-        let contact = self.contact_jacobian(&q, theta);
+        let angles = self.angles(theta);
+        let contact = self.contact_jacobian_at(&q, &angles);
         let (f_b, k_t) = (contact.force, contact.tangent);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => k_t.diagonal(),
@@ -184,7 +193,7 @@ impl Bearing {
         };
         let inv_m = 1.0 / p.mass;
         let w2 = u.omega_s * u.omega_s;
-        let (s, c) = theta.sin_cos();
+        let (s, c) = (angles.sin_theta, angles.cos_theta);
         let r = (q.x * q.x + q.y * q.y).sqrt();
         let mut j = Jacobian::zeros();
         for i in 0..3 {
@@ -203,7 +212,7 @@ impl Bearing {
             }
         }
         // ∂a/∂θ_s: the balls and the waviness travel with θ_s, and the unbalance turns.
-        let a = self.acceleration(&q, theta, &v, &u, &f_b, &(p.sigma * stiffness));
+        let a = self.acceleration(&q, &angles, &v, &u, &f_b, &(p.sigma * stiffness));
         match p.damping_law {
             DampingLaw::Tangent => {
                 let f_u = self.unbalance_force(&q, u.omega_s);
