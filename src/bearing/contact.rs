@@ -7,7 +7,7 @@
 //! packed `sin_cos` ([`Bearing::angles`]) plus a few multiplications per ball, and
 //! two square roots and two divisions per loaded ball.
 //!
-//! The loop ([`Bearing::sweep_with`]) takes ball j of both rows together, as the two
+//! The loop (`Bearing::sweep_with`) takes ball j of both rows together, as the two
 //! lanes of a `wide::f64x2`: every operation of the contact law is one packed
 //! instruction for both balls, and every sum is kept per lane and added once at the
 //! end. An unloaded lane has δ = 0, so it contributes exactly nothing.
