@@ -12,7 +12,7 @@
 //! instruction for both balls, and every sum is kept per lane and added once at the
 //! end. An unloaded lane has δ = 0, so it contributes exactly nothing.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Complex, Matrix3, Vector3};
 use wide::{f64x2, CmpGt};
 
 use super::params::BearingParams;
@@ -182,6 +182,8 @@ pub struct Bearing {
     sin_alpha_0: f64,
     /// Ball j of both rows, j = 0..N_b.
     pairs: Vec<BallPair>,
+    /// e^{iθ0_irw} and e^{iθ0_orw}.
+    waviness_phases: [Complex<f64>; 2],
 }
 
 /// What [`Bearing::sweep_with`] does with each loaded ball. Closures are visitors; the
@@ -251,6 +253,7 @@ impl Bearing {
             cos_alpha_0,
             sin_alpha_0,
             pairs,
+            waviness_phases: [params.theta0_irw, params.theta0_orw].map(|phase| Complex::new(phase.cos(), phase.sin())),
             params,
         }
     }
@@ -321,18 +324,32 @@ impl Bearing {
         }
     }
 
-    /// The trigonometry of shaft angle θ_s that one evaluation needs: two packed
-    /// `sin_cos`, the second only with waviness (eq. 9, 11, 12, 24).
+    /// The trigonometry of shaft angle θ_s that one evaluation needs: one packed `sin_cos`
+    /// of ψ_c and θ_s (eq. 11, 24); the waviness phases follow from them by complex
+    /// powers, e^{i(N(ψ_c − θ_s) + θ0)} = (e^{iψ_c}·e^{−iθ_s})^N·e^{iθ0} (eq. 9, 12),
+    /// which is cheaper than a second `sin_cos` and as accurate (about N ulp).
     pub fn angles(&self, theta_s: f64) -> Angles {
         let p = &self.params;
         let psi_c = self.cage_angle(theta_s);
         let ([sin_c, sin_theta], [cos_c, cos_theta]) = sin_cos_pair(psi_c, theta_s);
-        let ([sin_pi, sin_po], [cos_pi, cos_po]) = if p.p_irw != 0.0 || p.p_orw != 0.0 {
-            sin_cos_pair(p.n_irw as f64 * (psi_c - theta_s) + p.theta0_irw, p.n_orw as f64 * psi_c + p.theta0_orw)
+        let cage = Complex::new(cos_c, sin_c);
+        let lobes = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        let inner = if p.p_irw != 0.0 {
+            (cage * Complex::new(cos_theta, -sin_theta)).powu(lobes(p.n_irw)) * self.waviness_phases[0]
         } else {
-            ([0.0; 2], [0.0; 2])
+            Complex::new(0.0, 0.0)
         };
-        Angles { sin_theta, cos_theta, sin_c, cos_c, sin_pi, cos_pi, sin_po, cos_po }
+        let outer = if p.p_orw != 0.0 { cage.powu(lobes(p.n_orw)) * self.waviness_phases[1] } else { Complex::new(0.0, 0.0) };
+        Angles {
+            sin_theta,
+            cos_theta,
+            sin_c,
+            cos_c,
+            sin_pi: inner.im,
+            cos_pi: inner.re,
+            sin_po: outer.im,
+            cos_po: outer.re,
+        }
     }
 
     /// The geometry of ball j of both rows up to the contact test: azimuth, clearance
@@ -733,6 +750,34 @@ mod tests {
                 assert!((f - printed).norm() <= 1e-9 * printed.norm(), "N_b {n_b}, θ {theta}: {f} vs {printed}");
                 assert_eq!(f, b.restoring_force(&q, theta));
                 assert_eq!(f, b.contact_jacobian(&q, theta).force);
+            }
+        }
+    }
+
+    #[test]
+    fn angles_by_packed_sin_cos_and_complex_powers_match_libm() {
+        for (n_irw, n_orw) in [(1, 0), (7, 3), (1000, 999)] {
+            let p = BearingParams { p_irw: 1e-6, n_irw, theta0_irw: 0.7, p_orw: 1e-6, n_orw, theta0_orw: -2.0, ..Default::default() };
+            let b = Bearing::new(p.clone());
+            for theta in [0.3, -47.0, 400.0, 3e7] {
+                let a = b.angles(theta);
+                let psi_c = b.cage_angle(theta);
+                let inner = n_irw as f64 * (psi_c - theta) + p.theta0_irw;
+                let outer = n_orw as f64 * psi_c + p.theta0_orw;
+                // The direct arguments carry rounding of their own, about N·|θ_s|·ε.
+                let tol = 1e-15 * (1.0 + n_irw.max(n_orw) as f64 * theta.abs()) * 4.0;
+                for (got, want, what) in [
+                    (a.sin_theta, theta.sin(), "sin θ_s"),
+                    (a.cos_theta, theta.cos(), "cos θ_s"),
+                    (a.sin_c, psi_c.sin(), "sin ψ_c"),
+                    (a.cos_c, psi_c.cos(), "cos ψ_c"),
+                    (a.sin_pi, inner.sin(), "sin inner"),
+                    (a.cos_pi, inner.cos(), "cos inner"),
+                    (a.sin_po, outer.sin(), "sin outer"),
+                    (a.cos_po, outer.cos(), "cos outer"),
+                ] {
+                    assert!((got - want).abs() <= tol, "{what} at θ_s {theta}, N {n_irw}/{n_orw}: {got} vs {want}");
+                }
             }
         }
     }
