@@ -134,6 +134,11 @@ pub const RODAS4: Tableau<6> = rodas_type(
 );
 
 const SAFETY: f64 = 0.9;
+
+/// x^(1/4) for the step-size factors: two square roots cost a tenth of `powf`.
+fn quartic_root(x: f64) -> f64 {
+    x.sqrt().sqrt()
+}
 const MIN_FACTOR: f64 = 0.2;
 const MAX_FACTOR: f64 = 6.0;
 
@@ -183,12 +188,13 @@ impl Rosenbrock {
     ) -> Option<(State, State)> {
         let w = ShiftedJacobian::new(1.0 / (h * tableau.gamma), &lin.dfdy, problem.jacobian_shape());
         let mut k = [State::zeros(); S];
+        let inv_h = 1.0 / h;
         for i in 0..S {
             let mut yi = *y;
             let mut rhs_extra = State::zeros();
             for j in 0..i {
                 yi += tableau.a[i][j] * k[j];
-                rhs_extra += (tableau.c[i][j] / h) * k[j];
+                rhs_extra += (tableau.c[i][j] * inv_h) * k[j];
             }
             // The first stage is at (t, y) itself, which the linearization has evaluated.
             let fi = if i == 0 {
@@ -277,12 +283,12 @@ impl Integrator for Rosenbrock {
             // Step-size control of Hairer & Wanner's RODAS: the classical factor, and after
             // an accepted step Gustafsson's predictive factor when that is smaller; no
             // growth right after a rejection.
-            let classical = SAFETY * norm.max(1e-10).powf(-0.25);
+            let classical = SAFETY / quartic_root(norm.max(1e-10));
             if norm <= 1.0 {
                 let mut factor = classical;
                 if self.accepted_step > 0.0 {
                     let predictive = SAFETY * (h / self.accepted_step)
-                        * (self.accepted_error / norm.max(1e-10) / norm.max(1e-10)).powf(0.25);
+                        * quartic_root(self.accepted_error / norm.max(1e-10) / norm.max(1e-10));
                     factor = factor.min(predictive);
                 }
                 factor = factor.clamp(MIN_FACTOR, MAX_FACTOR);
