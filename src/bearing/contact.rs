@@ -108,7 +108,7 @@ fn sum_lanes33(x: &Lanes33) -> Matrix3<f64> {
 /// The trigonometry of one shaft angle θ_s that every ball and the unbalance share
 /// (see [`Bearing::angles`]): θ_s itself, the cage angle ψ_c, and the phases of the
 /// waviness terms.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Angles {
     /// sin, cos of θ_s (eq. 24: the direction of the unbalance force).
     pub sin_theta: f64,
@@ -307,20 +307,24 @@ impl Bearing {
     /// The contact function A_ij² − A² of every ball (> 0: loaded), into `out[k]`:
     /// where it changes sign the equations of motion stop being smooth.
     pub fn contact_functions(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
+        self.contact_functions_at(q, &self.angles(theta_s), out);
+    }
+
+    /// [`Bearing::contact_functions`] with the angles already taken.
+    pub fn contact_functions_at(&self, q: &Vector3<f64>, angles: &Angles, out: &mut [f64]) {
         debug_assert_eq!(out.len(), self.ball_count());
         match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
-            (false, false) => self.contact_functions_with::<false, false>(q, theta_s, out),
-            (true, false) => self.contact_functions_with::<true, false>(q, theta_s, out),
-            (false, true) => self.contact_functions_with::<false, true>(q, theta_s, out),
-            (true, true) => self.contact_functions_with::<true, true>(q, theta_s, out),
+            (false, false) => self.contact_functions_with::<false, false>(q, angles, out),
+            (true, false) => self.contact_functions_with::<true, false>(q, angles, out),
+            (false, true) => self.contact_functions_with::<false, true>(q, angles, out),
+            (true, true) => self.contact_functions_with::<true, true>(q, angles, out),
         }
     }
 
     #[inline(always)]
-    fn contact_functions_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
-        let ph = self.angles(theta_s);
+    fn contact_functions_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, angles: &Angles, out: &mut [f64]) {
         for (slots, o) in out.chunks_exact_mut(2).zip(&self.pairs) {
-            slots.copy_from_slice(&self.approach::<INNER, OUTER>(o, &ph, q).excess.to_array());
+            slots.copy_from_slice(&self.approach::<INNER, OUTER>(o, angles, q).excess.to_array());
         }
     }
 
@@ -396,7 +400,7 @@ impl Bearing {
     fn sweep_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, ph: &Angles, mut visit: impl VisitBall) {
         let p = &self.params;
         for (j, o) in self.pairs.iter().enumerate() {
-            let b = self.approach::<INNER, OUTER>(o, &ph, q);
+            let b = self.approach::<INNER, OUTER>(o, ph, q);
             let loaded = b.excess.cmp_gt(f64x2::ZERO);
             if loaded.none() {
                 continue;

@@ -125,18 +125,23 @@ impl Bearing {
     /// Evaluates the equations of motion at state y with inputs u.
     #[inline]
     pub fn evaluate(&self, y: &State, u: &Inputs) -> Evaluation {
+        self.evaluate_at(y, u, &self.angles(shaft_angle(y)))
+    }
+
+    /// [`Bearing::evaluate`] with the angles of θ_s (`self.angles(y[6])`) already taken.
+    #[inline]
+    pub fn evaluate_at(&self, y: &State, u: &Inputs, angles: &Angles) -> Evaluation {
         let q = displacement(y);
         let v = velocity(y);
         let theta = shaft_angle(y);
-        let angles = self.angles(theta);
         let p = self.params();
-        let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(&q, &angles);
+        let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(&q, angles);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => diag,
             DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &diag),
         };
         let damping = p.sigma * stiffness;
-        let acceleration = self.acceleration(&q, &angles, &v, u, &f_b, &damping);
+        let acceleration = self.acceleration(&q, angles, &v, u, &f_b, &damping);
         Evaluation { restoring_force: f_b, tangent_diagonal: diag, damping, acceleration }
     }
 
@@ -159,7 +164,13 @@ impl Bearing {
     /// Right-hand side y' = f(t, y) with inputs u(t).
     #[inline]
     pub fn state_derivative(&self, y: &State, u: &Inputs) -> State {
-        let a = self.evaluate(y, u).acceleration;
+        self.state_derivative_at(y, u, &self.angles(shaft_angle(y)))
+    }
+
+    /// [`Bearing::state_derivative`] with the angles of θ_s already taken.
+    #[inline]
+    pub fn state_derivative_at(&self, y: &State, u: &Inputs, angles: &Angles) -> State {
+        let a = self.evaluate_at(y, u, angles).acceleration;
         State::from_column_slice(&[y[3], y[4], y[5], a.x, a.y, a.z, u.omega_s])
     }
 
@@ -174,13 +185,17 @@ impl Bearing {
     /// exact Jacobian: leaving σ·v·∂diag(K_t)/∂q out cost a factor 12 in steps at
     /// tolerance 1e-8 (σ = 0.0025 s).
     pub fn linearize(&self, t: f64, y: &State, ramp: &InputRamp) -> Linearization {
+        self.linearize_at(t, y, ramp, &self.angles(shaft_angle(y)))
+    }
+
+    /// [`Bearing::linearize`] with the angles of θ_s already taken.
+    pub fn linearize_at(&self, t: f64, y: &State, ramp: &InputRamp, angles: &Angles) -> Linearization {
         let p = self.params();
         let u = ramp.at(t);
         let q = displacement(y);
         let theta = shaft_angle(y);
         let v = velocity(y);
-        let angles = self.angles(theta);
-        let contact = self.contact_jacobian_at(&q, &angles);
+        let contact = self.contact_jacobian_at(&q, angles);
         let (f_b, k_t) = (contact.force, contact.tangent);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => k_t.diagonal(),
@@ -212,7 +227,7 @@ impl Bearing {
             }
         }
         // ∂a/∂θ_s: the balls and the waviness travel with θ_s, and the unbalance turns.
-        let a = self.acceleration(&q, &angles, &v, &u, &f_b, &(p.sigma * stiffness));
+        let a = self.acceleration(&q, angles, &v, &u, &f_b, &(p.sigma * stiffness));
         match p.damping_law {
             DampingLaw::Tangent => {
                 let f_u = self.unbalance_force(&q, u.omega_s);

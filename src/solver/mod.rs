@@ -12,10 +12,11 @@ pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rosenbrock;
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::fmt;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
+use crate::bearing::contact::Angles;
 use crate::bearing::{Bearing, InputRamp};
 
 /// y' = f(t, y) with its linearization.
@@ -96,24 +97,41 @@ pub struct BearingProblem<'a> {
     /// The contact functions at the two states last asked about: the end of one step
     /// is usually the start of the next, so a step costs one contact sweep, not two.
     switch_cache: RefCell<[(State, [f64; MAX_BALLS]); 2]>,
+    /// The angles of the last two shaft angles asked about: the stages at t + h, the
+    /// end state's contact test and the next step's linearization share one θ_s.
+    angles_cache: Cell<[(f64, Angles); 2]>,
 }
 
 impl<'a> BearingProblem<'a> {
     pub fn new(bearing: &'a Bearing, inputs: InputRamp) -> Self {
         // NaN never equals a state, so the cache starts empty.
         let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
-        Self { bearing, inputs, switch_cache: RefCell::new([empty, empty]) }
+        let no_angles = (f64::NAN, Angles::default());
+        Self { bearing, inputs, switch_cache: RefCell::new([empty, empty]), angles_cache: Cell::new([no_angles; 2]) }
+    }
+
+    /// `bearing.angles(theta_s)`, from the cache when it holds that very θ_s.
+    fn angles(&self, theta_s: f64) -> Angles {
+        let cache = self.angles_cache.get();
+        for (key, angles) in cache {
+            if key == theta_s {
+                return angles;
+            }
+        }
+        let angles = self.bearing.angles(theta_s);
+        self.angles_cache.set([(theta_s, angles), cache[0]]);
+        angles
     }
 }
 
 impl OdeProblem for BearingProblem<'_> {
     #[inline]
     fn rhs(&self, t: f64, y: &State) -> State {
-        self.bearing.state_derivative(y, &self.inputs.at(t))
+        self.bearing.state_derivative_at(y, &self.inputs.at(t), &self.angles(shaft_angle(y)))
     }
 
     fn linearize(&self, t: f64, y: &State) -> Linearization {
-        self.bearing.linearize(t, y, &self.inputs)
+        self.bearing.linearize_at(t, y, &self.inputs, &self.angles(shaft_angle(y)))
     }
 
     fn jacobian_shape(&self) -> JacobianShape {
@@ -128,12 +146,12 @@ impl OdeProblem for BearingProblem<'_> {
         let start = if cache[0].0 == *y0 { 0 } else { 1 };
         if cache[start].0 != *y0 {
             let (key, g) = &mut cache[start];
-            self.bearing.contact_functions(&displacement(y0), shaft_angle(y0), &mut g[..n]);
+            self.bearing.contact_functions_at(&displacement(y0), &self.angles(shaft_angle(y0)), &mut g[..n]);
             *key = *y0;
         }
         let [a, b] = &mut *cache;
         let ((_, g0), (key1, g1)) = if start == 0 { (&*a, b) } else { (&*b, a) };
-        self.bearing.contact_functions(&displacement(y1), shaft_angle(y1), &mut g1[..n]);
+        self.bearing.contact_functions_at(&displacement(y1), &self.angles(shaft_angle(y1)), &mut g1[..n]);
         *key1 = *y1;
         let mut first: Option<f64> = None;
         for (&a, &b) in g0[..n].iter().zip(&g1[..n]) {
@@ -312,5 +330,20 @@ mod tests {
         // Moving within the loaded region switches nothing.
         let further = state(Vector3::new(0.0, 2e-6, 0.0), Vector3::zeros(), 0.3);
         assert_eq!(problem.first_switch(0.0, &above, 1e-4, &further), None);
+    }
+
+    #[test]
+    fn cached_angles_give_the_bearing_own_results() {
+        let bearing = Bearing::new(BearingParams { p_irw: 2e-6, n_irw: 7, e: 0.02, ..Default::default() });
+        let ramp = InputRamp::constant(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 });
+        let problem = BearingProblem::new(&bearing, ramp);
+        let u = ramp.at(0.0);
+        let q = Vector3::new(1e-6, 17e-6, 3e-6);
+        // Three shaft angles, asked about in an order that hits and misses the cache.
+        let ys = [0.3, 0.31, 0.3, 5.0, 0.31, 0.3].map(|theta| state(q, Vector3::new(1e-3, -2e-3, 3e-4), theta));
+        for y in &ys {
+            assert_eq!(problem.rhs(0.0, y), bearing.state_derivative(y, &u));
+            assert_eq!(problem.linearize(0.0, y), bearing.linearize(0.0, y, &ramp));
+        }
     }
 }
