@@ -329,26 +329,30 @@ impl Bearing {
     }
 
     /// The trigonometry of shaft angle θ_s that one evaluation needs: one packed `sin_cos`
-    /// of ψ_c and θ_s (eq. 11, 24); the waviness phases follow from them by complex
-    /// powers, e^{i(N(ψ_c − θ_s) + θ0)} = (e^{iψ_c}·e^{−iθ_s})^N·e^{iθ0} (eq. 9, 12),
-    /// which is cheaper than a second `sin_cos` and as accurate (about N ulp).
+    /// (eq. 11, 24); the waviness phases follow by complex powers,
+    /// e^{i(N(ψ_c − θ_s) + θ0)} = (e^{i(ψ_c − θ_s)})^N·e^{iθ0} (eq. 9, 12), which is cheaper
+    /// than a second `sin_cos` and as accurate (about N ulp). With inner waviness the
+    /// packed pair is (ψ_c − θ_s, θ_s), so that the power does not wait for the product
+    /// that gives e^{iψ_c}.
     pub fn angles(&self, theta_s: f64) -> Angles {
         let p = &self.params;
         let psi_c = self.cage_angle(theta_s);
-        let ([sin_c, sin_theta], [cos_c, cos_theta]) = sin_cos_pair(psi_c, theta_s);
-        let cage = Complex::new(cos_c, sin_c);
         let lobes = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
-        let inner = if p.p_irw != 0.0 {
-            (cage * Complex::new(cos_theta, -sin_theta)).powu(lobes(p.n_irw)) * self.waviness_phases[0]
+        let zero = Complex::new(0.0, 0.0);
+        let (shaft, cage, inner) = if p.p_irw != 0.0 {
+            let ([sin_r, sin_theta], [cos_r, cos_theta]) = sin_cos_pair(psi_c - theta_s, theta_s);
+            let (relative, shaft) = (Complex::new(cos_r, sin_r), Complex::new(cos_theta, sin_theta));
+            (shaft, relative * shaft, relative.powu(lobes(p.n_irw)) * self.waviness_phases[0])
         } else {
-            Complex::new(0.0, 0.0)
+            let ([sin_c, sin_theta], [cos_c, cos_theta]) = sin_cos_pair(psi_c, theta_s);
+            (Complex::new(cos_theta, sin_theta), Complex::new(cos_c, sin_c), zero)
         };
-        let outer = if p.p_orw != 0.0 { cage.powu(lobes(p.n_orw)) * self.waviness_phases[1] } else { Complex::new(0.0, 0.0) };
+        let outer = if p.p_orw != 0.0 { cage.powu(lobes(p.n_orw)) * self.waviness_phases[1] } else { zero };
         Angles {
-            sin_theta,
-            cos_theta,
-            sin_c,
-            cos_c,
+            sin_theta: shaft.im,
+            cos_theta: shaft.re,
+            sin_c: cage.im,
+            cos_c: cage.re,
             sin_pi: inner.im,
             cos_pi: inner.re,
             sin_po: outer.im,
