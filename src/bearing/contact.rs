@@ -454,10 +454,13 @@ impl Bearing {
     /// tangent stiffness g·J + h·d dᵀ (MODEL.md §2).
     #[inline(always)]
     fn stiffness_terms(&self, b: &BallState) -> (f64x2, f64x2, Lanes3) {
-        let (load, slope) = self.hertz(b);
+        // g = √δ·K·δ/A_ij and h = √δ·(1.5·K − K·δ/A_ij)/A_ij²: everything but the last
+        // product is formed while √δ is still being taken.
+        let k = self.params.k_contact;
         let inv_a = b.inv_centre_distance;
-        let g = load * inv_a;
-        let h = (slope - g) * inv_a * inv_a;
+        let k_delta = k * b.deformation * inv_a;
+        let g = k_delta * b.root;
+        let h = b.root * ((1.5 * k - k_delta) * (inv_a * inv_a));
         (g, h, [b.delta_r * b.sin_psi, b.delta_r * b.cos_psi, b.row_sign * b.delta_z])
     }
 
@@ -557,12 +560,12 @@ impl Bearing {
                 out.tangent[r][m] += g * j[r][m] + h * d[r] * d[m];
             }
         }
-        // √max(δ, JACOBIAN_MIN_DEFORMATION), from the √δ the sweep has taken; h' is 0 on
-        // an unloaded lane like g and h.
-        let root = b.root.max(f64x2::splat(JACOBIAN_MIN_DEFORMATION.sqrt()));
+        // 1/√max(δ, JACOBIAN_MIN_DEFORMATION) as √δ·(1/δ), whose division does not wait
+        // for the square root; h' is 0 on an unloaded lane like g and h.
+        let inv_root = (b.root * (one / b.deformation)).min(f64x2::splat(1.0 / JACOBIAN_MIN_DEFORMATION.sqrt()));
         let a_ij = b.centre_distance;
         let inv_a = b.inv_centre_distance;
-        let h_prime = b.loaded.blend((0.75 * k) / (root * a_ij * a_ij) - 3.0 * h * inv_a, zero);
+        let h_prime = b.loaded.blend((0.75 * k) * inv_root * (inv_a * inv_a) - 3.0 * h * inv_a, zero);
         // ∂K_t,kk/∂q_m = d_m·(h·J_kk + h'·d_k²/A_ij) + 2h·d_k·J_km; J_km ≠ 0 only
         // within the radial block (k, m < 2) and at (z, z).
         for r in 0..3 {
