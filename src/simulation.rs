@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
 use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, State};
-use crate::solver::{Bdf, BearingProblem, Integrator, Rk4, Rosenbrock, Solver, SolverError, Stats};
+use crate::solver::{Bdf, BearingProblem, Integrator, ProblemCache, Rk4, Rosenbrock, Solver, SolverError, Stats};
 
 /// Default relative tolerance of the adaptive integrator.
 pub const DEFAULT_TOLERANCE: f64 = 1e-7;
@@ -125,6 +125,8 @@ pub struct Snapshot {
 pub struct Simulation {
     bearing: Bearing,
     pub(crate) now: Snapshot,
+    /// Contact functions and angles of the states last visited, for every step to come.
+    cache: ProblemCache,
 }
 
 impl Simulation {
@@ -148,13 +150,13 @@ impl Simulation {
             solver: settings.build(bearing.params()),
             stats: Stats::default(),
         };
-        Ok(Self { bearing, now })
+        Ok(Self { bearing, now, cache: ProblemCache::default() })
     }
 
     /// Rebuilds a simulation from its parameters and a snapshot of its time-varying part.
     pub fn from_snapshot(params: BearingParams, snapshot: Snapshot) -> Result<Self, SimulationError> {
         params.validate()?;
-        Ok(Self { bearing: Bearing::new(params), now: snapshot })
+        Ok(Self { bearing: Bearing::new(params), now: snapshot, cache: ProblemCache::default() })
     }
 
     pub fn bearing(&self) -> &Bearing {
@@ -205,7 +207,7 @@ impl Simulation {
 
     /// Advances to `t_end` (see [`Simulation::advance`]).
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), SolverError> {
-        let problem = BearingProblem::new(&self.bearing, self.now.inputs);
+        let problem = BearingProblem::new(&self.bearing, self.now.inputs, &self.cache);
         let mut t = self.now.time;
         let mut y = self.now.state;
         let mut solver = self.now.solver.clone();

@@ -94,32 +94,47 @@ pub trait Integrator {
 pub struct BearingProblem<'a> {
     pub bearing: &'a Bearing,
     pub inputs: InputRamp,
+    cache: &'a ProblemCache,
+}
+
+/// What a [`BearingProblem`] remembers of the states it was asked about. Every entry is
+/// keyed by the exact state or shaft angle and depends on the bearing alone, so a cache
+/// may serve every problem of one bearing, across steps, inputs and restored states,
+/// and the results are always the ones computed afresh.
+#[derive(Clone, Debug)]
+pub struct ProblemCache {
     /// The contact functions at the two states last asked about: the end of one step
     /// is usually the start of the next, so a step costs one contact sweep, not two.
-    switch_cache: RefCell<[(State, [f64; MAX_BALLS]); 2]>,
+    switch: RefCell<[(State, [f64; MAX_BALLS]); 2]>,
     /// The angles of the last two shaft angles asked about: the stages at t + h, the
     /// end state's contact test and the next step's linearization share one θ_s.
-    angles_cache: Cell<[(f64, Angles); 2]>,
+    angles: Cell<[(f64, Angles); 2]>,
+}
+
+impl Default for ProblemCache {
+    fn default() -> Self {
+        // NaN never equals a state or an angle, so the cache starts empty.
+        let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
+        Self { switch: RefCell::new([empty, empty]), angles: Cell::new([(f64::NAN, Angles::default()); 2]) }
+    }
 }
 
 impl<'a> BearingProblem<'a> {
-    pub fn new(bearing: &'a Bearing, inputs: InputRamp) -> Self {
-        // NaN never equals a state, so the cache starts empty.
-        let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
-        let no_angles = (f64::NAN, Angles::default());
-        Self { bearing, inputs, switch_cache: RefCell::new([empty, empty]), angles_cache: Cell::new([no_angles; 2]) }
+    /// `cache` must only ever have served problems of this same `bearing`.
+    pub fn new(bearing: &'a Bearing, inputs: InputRamp, cache: &'a ProblemCache) -> Self {
+        Self { bearing, inputs, cache }
     }
 
     /// `bearing.angles(theta_s)`, from the cache when it holds that very θ_s.
     fn angles(&self, theta_s: f64) -> Angles {
-        let cache = self.angles_cache.get();
+        let cache = self.cache.angles.get();
         for (key, angles) in cache {
             if key == theta_s {
                 return angles;
             }
         }
         let angles = self.bearing.angles(theta_s);
-        self.angles_cache.set([(theta_s, angles), cache[0]]);
+        self.cache.angles.set([(theta_s, angles), cache[0]]);
         angles
     }
 }
@@ -141,7 +156,7 @@ impl OdeProblem for BearingProblem<'_> {
     /// A ball coming into or out of contact (Q ∝ δ^1.5 and the tangent damping ∝ δ^0.5).
     fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
         let n = self.bearing.ball_count();
-        let mut cache = self.switch_cache.borrow_mut();
+        let mut cache = self.cache.switch.borrow_mut();
         // The slot that holds y0, if one does; the other one takes y1.
         let start = if cache[0].0 == *y0 { 0 } else { 1 };
         if cache[start].0 != *y0 {
@@ -319,7 +334,8 @@ mod tests {
         // No clearance: at q = 0 every ball just touches; moving down 0.1 µm frees the
         // lower half, moving up 1 µm loads it, a tenth of the way through.
         let bearing = Bearing::new(BearingParams { n_b: 12, ..Default::default() });
-        let problem = BearingProblem::new(&bearing, InputRamp::constant(Inputs::default()));
+        let cache = ProblemCache::default();
+        let problem = BearingProblem::new(&bearing, InputRamp::constant(Inputs::default()), &cache);
         let below = state(Vector3::new(0.0, -1e-7, 0.0), Vector3::zeros(), 0.3);
         let above = state(Vector3::new(0.0, 1e-6, 0.0), Vector3::zeros(), 0.3);
         let at = problem.first_switch(0.0, &below, 1e-4, &above).expect("balls come into contact");
@@ -336,7 +352,8 @@ mod tests {
     fn cached_angles_give_the_bearing_own_results() {
         let bearing = Bearing::new(BearingParams { p_irw: 2e-6, n_irw: 7, e: 0.02, ..Default::default() });
         let ramp = InputRamp::constant(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 });
-        let problem = BearingProblem::new(&bearing, ramp);
+        let cache = ProblemCache::default();
+        let problem = BearingProblem::new(&bearing, ramp, &cache);
         let u = ramp.at(0.0);
         let q = Vector3::new(1e-6, 17e-6, 3e-6);
         // Three shaft angles, asked about in an order that hits and misses the cache.
