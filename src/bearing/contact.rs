@@ -537,7 +537,7 @@ impl Bearing {
         self.for_each_loaded_ball(q, angles, &mut sum);
         ContactJacobian {
             force: sum_lanes3(&sum.force),
-            tangent: sum_lanes33(&sum.tangent),
+            tangent: Matrix3::from_fn(|r, m| sum.tangent[r.min(m)][r.max(m)].reduce_add()),
             diagonal_by_displacement: sum_lanes33(&sum.diagonal_by_displacement),
             force_by_angle: sum_lanes3(&sum.force_by_angle),
             diagonal_by_angle: sum_lanes3(&sum.diagonal_by_angle),
@@ -553,13 +553,21 @@ impl Bearing {
         let (g, h, d) = self.stiffness_terms(b);
         let (s, c) = (b.sin_psi, b.cos_psi);
         let (zero, one) = (f64x2::ZERO, f64x2::ONE);
-        let j = [[s * s, s * c, zero], [s * c, c * c, zero], [zero, zero, one]];
+        // J = ∂d/∂q: sin²ψ, sin ψ cos ψ, cos²ψ in the radial block, 1 at (z, z), 0 elsewhere;
+        // the zeros and ones are written out, not multiplied.
+        let (j00, j01, j11) = (s * s, s * c, c * c);
         for r in 0..3 {
             out.force[r] += g * d[r];
-            for m in 0..3 {
-                out.tangent[r][m] += g * j[r][m] + h * d[r] * d[m];
-            }
         }
+        // K_t = g·J + h·d dᵀ, symmetric: the upper triangle (the lower one is filled in at
+        // the end).
+        let hd = [h * d[0], h * d[1], h * d[2]];
+        out.tangent[0][0] += g * j00 + hd[0] * d[0];
+        out.tangent[0][1] += g * j01 + hd[0] * d[1];
+        out.tangent[0][2] += hd[0] * d[2];
+        out.tangent[1][1] += g * j11 + hd[1] * d[1];
+        out.tangent[1][2] += hd[1] * d[2];
+        out.tangent[2][2] += g + hd[2] * d[2];
         // 1/√max(δ, JACOBIAN_MIN_DEFORMATION) as √δ·(1/δ), whose division does not wait
         // for the square root; h' is 0 on an unloaded lane like g and h.
         let inv_root = (b.root * (one / b.deformation)).min(f64x2::splat(1.0 / JACOBIAN_MIN_DEFORMATION.sqrt()));
@@ -568,18 +576,19 @@ impl Bearing {
         let h_prime = b.loaded.blend((0.75 * k) * inv_root * (inv_a * inv_a) - 3.0 * h * inv_a, zero);
         // ∂K_t,kk/∂q_m = d_m·(h·J_kk + h'·d_k²/A_ij) + 2h·d_k·J_km; J_km ≠ 0 only
         // within the radial block (k, m < 2) and at (z, z).
+        let h_prime_a = h_prime * inv_a;
+        let along = [h * j00 + h_prime_a * d[0] * d[0], h * j11 + h_prime_a * d[1] * d[1], h + h_prime_a * d[2] * d[2]];
         for r in 0..3 {
-            let along = h * j[r][r] + h_prime * inv_a * d[r] * d[r];
             for m in 0..3 {
-                out.diagonal_by_displacement[r][m] += along * d[m];
+                out.diagonal_by_displacement[r][m] += along[r] * d[m];
             }
         }
-        let two_h = 2.0 * h;
-        out.diagonal_by_displacement[0][0] += two_h * d[0] * j[0][0];
-        out.diagonal_by_displacement[0][1] += two_h * d[0] * j[0][1];
-        out.diagonal_by_displacement[1][0] += two_h * d[1] * j[1][0];
-        out.diagonal_by_displacement[1][1] += two_h * d[1] * j[1][1];
-        out.diagonal_by_displacement[2][2] += two_h * d[2];
+        let two_hd = [2.0 * hd[0], 2.0 * hd[1], 2.0 * hd[2]];
+        out.diagonal_by_displacement[0][0] += two_hd[0] * j00;
+        out.diagonal_by_displacement[0][1] += two_hd[0] * j01;
+        out.diagonal_by_displacement[1][0] += two_hd[1] * j01;
+        out.diagonal_by_displacement[1][1] += two_hd[1] * j11;
+        out.diagonal_by_displacement[2][2] += two_hd[2];
         // θ_s: δr, δz and ψ move; A_ij follows.
         let radial_rate = rate * (q.x * c - q.y * s);
         let delta_r_rate = radial_rate - b.reduction_rate * c0;
@@ -592,12 +601,15 @@ impl Bearing {
             delta_r_rate * c - b.delta_r * rate * s,
             b.row_sign * delta_z_rate,
         ];
-        let j_rate = [2.0 * s * c * rate, zero - 2.0 * s * c * rate, zero];
+        // dJ_kk/dθ_s = ±2 sin ψ cos ψ·ω_c/ω_s in the radial block, 0 at (z, z).
+        let j_rate = 2.0 * j01 * rate;
         for r in 0..3 {
             out.force_by_angle[r] += g_rate * d[r] + g * d_rate[r];
-            out.diagonal_by_angle[r] +=
-                g_rate * j[r][r] + g * j_rate[r] + h_rate * d[r] * d[r] + 2.0 * h * d[r] * d_rate[r];
         }
+        let square_rate = |r: usize| h_rate * d[r] * d[r] + two_hd[r] * d_rate[r];
+        out.diagonal_by_angle[0] += g_rate * j00 + g * j_rate + square_rate(0);
+        out.diagonal_by_angle[1] += g_rate * j11 - g * j_rate + square_rate(1);
+        out.diagonal_by_angle[2] += g_rate + square_rate(2);
     }
 
     /// Tangent stiffness ∂F_b/∂q (N/m), 3×3.
