@@ -3,9 +3,9 @@
 //!
 //! Every ball angle is ψ_c + φ_k with φ_k = π·k/N_b, k = 0..2N_b: even k are
 //! row 1, odd k row 2 (eq. 11). The trigonometry of φ_k (and of N_w·φ_k for
-//! waviness) is tabulated once per parameter set, so one evaluation costs one or two
-//! packed `sin_cos` ([`Bearing::angles`]) plus a few multiplications per ball, and
-//! two square roots and two divisions per loaded ball.
+//! waviness) is tabulated once per parameter set, so one evaluation costs one packed
+//! `sin_cos` and, with waviness, a complex power ([`Bearing::angles`]), plus a few
+//! multiplications per ball and two square roots and two divisions per loaded ball.
 //!
 //! The loop (`Bearing::sweep_with`) takes ball j of both rows together, as the two
 //! lanes of a `wide::f64x2`: every operation of the contact law is one packed
