@@ -244,7 +244,7 @@ pub fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation) ->
         velocity: v,
         acceleration: e.acceleration,
         restoring_force: e.restoring_force,
-        secant_stiffness: bearing.secant_from(&q, theta, &e.restoring_force, &e.tangent_diagonal),
+        secant_stiffness: bearing.secant_from(&q, &bearing.angles(theta), &e.restoring_force, &e.tangent_diagonal),
         tangent_stiffness: e.tangent_diagonal,
         transmitted_force: e.transmitted_force(&v),
         shaft_angle: theta,

@@ -466,8 +466,13 @@ impl Bearing {
 
     /// Restoring force of all balls on the shaft, F_b (eq. 13).
     pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
+        self.restoring_force_at(q, &self.angles(theta_s))
+    }
+
+    /// [`Bearing::restoring_force`] with the angles already taken.
+    fn restoring_force_at(&self, q: &Vector3<f64>, angles: &Angles) -> Vector3<f64> {
         let mut f = Lanes3::default();
-        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
+        self.for_each_loaded_ball(q, angles, |b: &BallState| {
             // Q·(cos α sin ψ, cos α cos ψ, (−1)^i sin α) with cos α = δr/A_ij, sin α = δz/A_ij.
             let (g, _, d) = self.stiffness_terms(b);
             for k in 0..3 {
@@ -621,15 +626,17 @@ impl Bearing {
     /// k_k = (F_bk(q) − F_bk(q with q_k = 0))/q_k, and the tangent diagonal where
     /// |q_k| is too small for the difference to carry information.
     pub fn secant_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
-        let (f, diag) = self.restoring_force_and_tangent_diagonal(q, theta_s);
-        self.secant_from(q, theta_s, &f, &diag)
+        let angles = self.angles(theta_s);
+        let (f, diag) = self.restoring_force_and_tangent_diagonal_at(q, &angles);
+        self.secant_from(q, &angles, &f, &diag)
     }
 
-    /// The secant stiffness given F_b(q) and the tangent diagonal already computed at q.
+    /// The secant stiffness given the angles of θ_s, and F_b(q) and the tangent diagonal
+    /// already computed at q.
     pub(crate) fn secant_from(
         &self,
         q: &Vector3<f64>,
-        theta_s: f64,
+        angles: &Angles,
         f: &Vector3<f64>,
         tangent_diagonal: &Vector3<f64>,
     ) -> Vector3<f64> {
@@ -638,7 +645,7 @@ impl Bearing {
             if q[axis].abs() > SECANT_MIN_DISPLACEMENT {
                 let mut q0 = *q;
                 q0[axis] = 0.0;
-                let f0 = self.restoring_force(&q0, theta_s);
+                let f0 = self.restoring_force_at(&q0, angles);
                 k[axis] = (f[axis] - f0[axis]) / q[axis];
             }
         }

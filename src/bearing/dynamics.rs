@@ -133,12 +133,11 @@ impl Bearing {
     pub fn evaluate_at(&self, y: &State, u: &Inputs, angles: &Angles) -> Evaluation {
         let q = displacement(y);
         let v = velocity(y);
-        let theta = shaft_angle(y);
         let p = self.params();
         let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(&q, angles);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => diag,
-            DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &diag),
+            DampingLaw::Secant => self.secant_from(&q, angles, &f_b, &diag),
         };
         let damping = p.sigma * stiffness;
         let acceleration = self.acceleration(&q, angles, &v, u, &f_b, &damping);
@@ -193,13 +192,12 @@ impl Bearing {
         let p = self.params();
         let u = ramp.at(t);
         let q = displacement(y);
-        let theta = shaft_angle(y);
         let v = velocity(y);
         let contact = self.contact_jacobian_at(&q, angles);
         let (f_b, k_t) = (contact.force, contact.tangent);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => k_t.diagonal(),
-            DampingLaw::Secant => self.secant_from(&q, theta, &f_b, &k_t.diagonal()),
+            DampingLaw::Secant => self.secant_from(&q, angles, &f_b, &k_t.diagonal()),
         };
         // ∂(c_k·v_k)/∂q_m = σ·v_k·∂D_k/∂q_m for the tangent law (the secant law leaves it out).
         let damping_derivative = match p.damping_law {
