@@ -186,6 +186,19 @@ pub struct Bearing {
     waviness_phases: [Complex<f64>; 2],
 }
 
+/// `self.method::<INNER, OUTER>(args)` with INNER, OUTER saying whether the inner and
+/// outer races are wavy: one loop per combination, so that no loop tests for them.
+macro_rules! with_waviness {
+    ($self:ident . $method:ident ( $($arg:expr),* )) => {
+        match ($self.params.p_irw != 0.0, $self.params.p_orw != 0.0) {
+            (false, false) => $self.$method::<false, false>($($arg),*),
+            (true, false) => $self.$method::<true, false>($($arg),*),
+            (false, true) => $self.$method::<false, true>($($arg),*),
+            (true, true) => $self.$method::<true, true>($($arg),*),
+        }
+    };
+}
+
 /// What [`Bearing::sweep_with`] does with each loaded ball. Closures are visitors; the
 /// Jacobian's is a struct, whose method can be forced inline into the ball loop (LLVM
 /// keeps a closure that large as a call per ball).
@@ -295,13 +308,7 @@ impl Bearing {
     /// Visits every loaded ball at displacement `q` and shaft angle `theta_s`.
     #[inline(always)]
     fn for_each_loaded_ball(&self, q: &Vector3<f64>, angles: &Angles, visit: impl VisitBall) {
-        // One loop per combination of wavinesses, so that the loop does not test for them.
-        match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
-            (false, false) => self.sweep_with::<false, false>(q, angles, visit),
-            (true, false) => self.sweep_with::<true, false>(q, angles, visit),
-            (false, true) => self.sweep_with::<false, true>(q, angles, visit),
-            (true, true) => self.sweep_with::<true, true>(q, angles, visit),
-        }
+        with_waviness!(self.sweep_with(q, angles, visit))
     }
 
     /// The contact function A_ij² − A² of every ball (> 0: loaded), into `out[k]`:
@@ -313,12 +320,7 @@ impl Bearing {
     /// [`Bearing::contact_functions`] with the angles already taken.
     pub fn contact_functions_at(&self, q: &Vector3<f64>, angles: &Angles, out: &mut [f64]) {
         debug_assert_eq!(out.len(), self.ball_count());
-        match (self.params.p_irw != 0.0, self.params.p_orw != 0.0) {
-            (false, false) => self.contact_functions_with::<false, false>(q, angles, out),
-            (true, false) => self.contact_functions_with::<true, false>(q, angles, out),
-            (false, true) => self.contact_functions_with::<false, true>(q, angles, out),
-            (true, true) => self.contact_functions_with::<true, true>(q, angles, out),
-        }
+        with_waviness!(self.contact_functions_with(q, angles, out))
     }
 
     #[inline(always)]
