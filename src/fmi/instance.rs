@@ -430,6 +430,11 @@ impl Instance {
         self.outputs = None;
     }
 
+    /// The simulation the outputs are read from, or the refusal when there is none.
+    fn output_simulation(&self) -> Result<&Simulation, Refusal> {
+        self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))
+    }
+
     fn current_evaluation(&mut self) -> Result<Evaluation, Refusal> {
         if let Some(e) = self.evaluation {
             return Ok(e);
@@ -437,7 +442,7 @@ impl Instance {
         if self.phase == Phase::InitializationMode {
             self.ensure_simulation()?;
         }
-        let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
+        let sim = self.output_simulation()?;
         let e = sim.bearing().evaluate(sim.state(), &self.inputs);
         self.evaluation = Some(e);
         Ok(e)
@@ -448,7 +453,7 @@ impl Instance {
             return Ok(o);
         }
         let e = self.current_evaluation()?;
-        let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
+        let sim = self.output_simulation()?;
         let o = outputs_from(sim.bearing(), sim.state(), &self.inputs, &e);
         self.outputs = Some(o);
         Ok(o)
@@ -470,7 +475,7 @@ impl Instance {
             _ => return Ok(None),
         };
         let e = self.current_evaluation()?;
-        let sim = self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))?;
+        let sim = self.output_simulation()?;
         Ok(Some(quantity(&e, sim.state())[(vr - first) as usize]))
     }
 
