@@ -254,9 +254,11 @@ impl Integrator for Rosenbrock {
                 stats.rhs_evaluations += 1;
                 problem.linearize(*t, y)
             });
-            let outcome = Self::attempt(&RODAS4P, problem, *t, y, h, lin, stats);
-            let (y_new, err) = match outcome {
-                Some((y_new, err)) if y_new.iter().all(|v| v.is_finite()) => (y_new, err),
+            let outcome = Self::attempt(&RODAS4P, problem, *t, y, h, lin, stats)
+                .map(|(y_new, err)| (y_new, self.error_norm(y, &y_new, &err)));
+            let (y_new, norm) = match outcome {
+                Some((y_new, norm)) if norm.is_finite() && y_new.iter().all(|v| v.is_finite()) => (y_new, norm),
+                // A singular matrix or a state that is not finite: try a much shorter step.
                 _ => {
                     stats.rejected_steps += 1;
                     retrying = true;
@@ -264,13 +266,6 @@ impl Integrator for Rosenbrock {
                     continue;
                 }
             };
-            let norm = self.error_norm(y, &y_new, &err);
-            if !norm.is_finite() {
-                stats.rejected_steps += 1;
-                retrying = true;
-                self.next_step = 0.1 * h;
-                continue;
-            }
             // A kink inside the step: end the step just past it instead, whatever the error
             // estimate says (across a kink it means nothing, and a step shrunk by the
             // controller would fall short of the kink and approach it in many steps).
