@@ -20,7 +20,11 @@ use super::variables::GUID;
 /// Marks a live component; cleared when it is freed.
 const MAGIC: u64 = 0x5341_4242_2046_4d55;
 
-/// What an `fmi2Component` points to.
+/// What an `fmi2Component` points to. `repr(C)` puts `magic` first, so that telling a
+/// live component from a foreign pointer reads only the first 8 bytes behind it (Rust's
+/// own layout had put it after the instance, 10 KB in: past the end of a small foreign
+/// block, an intermittent SIGSEGV in `null_pointers_are_refused_with_a_message`).
+#[repr(C)]
 struct Component {
     magic: u64,
     instance: Instance,
@@ -46,14 +50,17 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
+const _: () = assert!(std::mem::offset_of!(Component, magic) == 0);
+
 /// The component behind `c`, if `c` is one of ours and alive.
 unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
     let p = c as *mut Component;
     if p.is_null() || (p as usize) % std::mem::align_of::<Component>() != 0 {
         return None;
     }
-    let component = unsafe { &mut *p };
-    (component.magic == MAGIC).then_some(component)
+    // The magic alone is read before the pointer is taken for a component.
+    let magic = unsafe { (p as *const u64).read() };
+    (magic == MAGIC).then(|| unsafe { &mut *p })
 }
 
 /// Runs `body` on the instance behind `c`, turning a panic into fmi2Error.
