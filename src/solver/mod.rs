@@ -226,7 +226,13 @@ pub const MIN_STEP: f64 = 1e-13;
 /// A step that crosses a switch (see [`OdeProblem::first_switch`]) is accepted when the
 /// switch lies in its first or last `SWITCH_TAIL` fraction (at the very start it is the
 /// step's starting point in all but name); otherwise it is retried to end just past it.
-pub(crate) const SWITCH_TAIL: f64 = 0.02;
+///
+/// 2 % was too wide: a ball that comes into contact in the last 2 % of a step ending on a
+/// communication point leaves its onset inside the step, unresolved, and the acceleration
+/// reported there was off by 7.1e-3 of its standard deviation (B2 of BENCHMARKS.md, a
+/// grid point 62 ns after an onset). At 0.5 % the worst of the stiff cases falls to
+/// 1.3e-3 on the 1e-3 s grid (2.8e-3 on the 1e-4 s grid) for the same work.
+pub(crate) const SWITCH_TAIL: f64 = 0.005;
 /// Retries in a row before a switch that keeps moving (a grazing ball) is given up.
 pub(crate) const MAX_SWITCH_RETRIES: u32 = 3;
 

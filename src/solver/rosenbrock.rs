@@ -456,7 +456,7 @@ mod tests {
 
     #[test]
     fn a_kink_just_before_the_end_of_the_interval_is_landed_on() {
-        // The retry to 0.95·1.01 of the step must not be stretched back to t_end (by the
+        // The retry to 0.95·(1 + SWITCH_TAIL/2) of the step must not be stretched back to t_end (by the
         // 10 % that avoids slivers): that would try the same step again.
         check_first_step_is_retried_to_the_kink(0.95, 1e-3);
     }
