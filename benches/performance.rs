@@ -225,13 +225,13 @@ fn main() {
         match found {
             Some((h, w, rhs_k, e)) => {
                 writeln!(rk4_rows, "| {} | {:.2e} | {:.2} | {:.0} | {:.0} | {:.1e} / {:.1e} | {:.1}× |", b.name, h, w * 1e3, DURATION / w, rhs_k, e.0, e.1, rhs_k / rhs).unwrap();
-                summary.push((b.name, DURATION / wall, rhs_k / rhs, worst(&e3)));
+                summary.push((b.name, DURATION / wall, ("", rhs_k / rhs), worst(&e3)));
             }
             None => {
                 // Not even 5e-7 s (8e6 evaluations) is as accurate: the saving is at least that ratio.
                 let bound = 4.0 * DURATION / 5e-7 / rhs;
                 writeln!(rk4_rows, "| {} | below 5e-7 (none of the steps tried is as accurate) | | | > 8000000 | | > {bound:.0}× |", b.name).unwrap();
-                summary.push((b.name, DURATION / wall, bound, worst(&e3)));
+                summary.push((b.name, DURATION / wall, ("> ", bound), worst(&e3)));
             }
         }
     }
@@ -335,8 +335,9 @@ fn main() {
     writeln!(md, "\n## Against the targets\n").unwrap();
     writeln!(md, "Targets: real-time factor ≥ 100 (σ = 0.0025 s) and ≥ 20 (σ = 2.5e-5 s); ≥ 5× fewer RHS evaluations than RK4 (σ = 0.0025 s); err q ≤ 1e-3, err a ≤ 1e-2 (both grids).\n").unwrap();
     writeln!(md, "| case | RODAS4P (default) real-time factor | RHS saving vs RK4 | worst err q / err a (1e-3 grid) | BDF ({BDF_TOLERANCE:.0e}) real-time factor | BDF worst err q / err a (both grids) |\n|---|---|---|---|---|---|").unwrap();
-    for ((name, rtf, saving, e), (_, bdf_rtf, bdf_e)) in summary.into_iter().zip(bdf_summary) {
-        writeln!(md, "| {name} | {rtf:.0} | {}{saving:.1}× | {:.1e} / {:.1e} | {bdf_rtf:.0} | {:.1e} / {:.1e} |", if name.starts_with("B2") && saving > 50.0 { "> " } else { "" }, e.0, e.1, bdf_e.0, bdf_e.1).unwrap();
+    // A saving is a lower bound ("> ") when no RK4 step tried was as accurate.
+    for ((name, rtf, (bound, saving), e), (_, bdf_rtf, bdf_e)) in summary.into_iter().zip(bdf_summary) {
+        writeln!(md, "| {name} | {rtf:.0} | {bound}{saving:.1}× | {:.1e} / {:.1e} | {bdf_rtf:.0} | {:.1e} / {:.1e} |", e.0, e.1, bdf_e.0, bdf_e.1).unwrap();
     }
     print!("{md}");
     if let Some(path) = write {
