@@ -290,3 +290,41 @@ fn bdf_starts_again_when_an_input_jumps_and_follows_the_jump() {
     let q = run(SolverSettings::Bdf { tolerance: 1e-8, max_step: f64::INFINITY }, true);
     assert!((q - reference).amax() <= 1e-6 * reference.amax(), "{q} vs {reference}");
 }
+
+/// B2 of BENCHMARKS.md (σ = 0.0025 s, inner waviness) has a ball coming into contact
+/// 62 ns before the communication point t = 0.543 s. The acceleration reported there
+/// must be as good as anywhere else: within 3e-3 of its spread from a reference at
+/// tolerance 1e-10. Measured: 4.1e-4; with a switch tail of 2 % (a step that leaves the
+/// onset inside its last 2 % is accepted) 7.2e-3.
+#[test]
+fn acceleration_just_after_a_contact_onset_is_accurate() {
+    let params = BearingParams { sigma: 0.0025, e: 0.02, p_irw: 2e-6, n_irw: 7, ..Default::default() };
+    let force = Vector3::new(0.0, 2000.0, 40.0);
+    let run = |tolerance: f64| {
+        let settings = SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
+        let mut sim = Simulation::at_equilibrium(params.clone(), load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
+        sim.set_inputs(Inputs { force, omega_s: 50.0 }, Inputs::default());
+        let mut a_x = Vec::new();
+        for i in 1..=543 {
+            sim.advance_to(i as f64 * 1e-3).unwrap();
+            a_x.push(sim.outputs().acceleration.x);
+        }
+        (a_x, *sim.state())
+    };
+    let (reference, y_ref) = run(1e-10);
+    let (mine, _) = run(sabb::simulation::DEFAULT_TOLERANCE);
+    // The onset: a ball unloaded 0.1 µs before the communication point is loaded at it.
+    let bearing = Bearing::new(params.clone());
+    let mut before = y_ref;
+    before[6] -= 50.0 * 1e-7;
+    let (loaded_now, loaded_before) = (
+        bearing.contact_summary(&displacement(&y_ref), shaft_angle(&y_ref)).loaded_balls,
+        bearing.contact_summary(&displacement(&before), shaft_angle(&before)).loaded_balls,
+    );
+    assert_ne!(loaded_now, loaded_before, "no contact onset just before t = 0.543 s: the case no longer tests it");
+    let tail = &reference[300..];
+    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+    let spread = (tail.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / tail.len() as f64).sqrt();
+    let error = (mine[542] - reference[542]).abs() / spread;
+    assert!(error < 3e-3, "a_x at t = 0.543 s off by {error:.1e} of its spread");
+}
