@@ -238,13 +238,14 @@ pub fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation) ->
     let q = displacement(y);
     let v = velocity(y);
     let theta = shaft_angle(y);
-    let summary = bearing.contact_summary(&q, theta);
+    let angles = bearing.angles(theta);
+    let summary = bearing.contact_summary_at(&q, &angles);
     Outputs {
         displacement: q,
         velocity: v,
         acceleration: e.acceleration,
         restoring_force: e.restoring_force,
-        secant_stiffness: bearing.secant_from(&q, &bearing.angles(theta), &e.restoring_force, &e.tangent_diagonal),
+        secant_stiffness: bearing.secant_from(&q, &angles, &e.restoring_force, &e.tangent_diagonal),
         tangent_stiffness: e.tangent_diagonal,
         transmitted_force: e.transmitted_force(&v),
         shaft_angle: theta,

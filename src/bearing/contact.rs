@@ -682,8 +682,13 @@ impl Bearing {
 
     /// Loaded balls per row and the largest contact load.
     pub fn contact_summary(&self, q: &Vector3<f64>, theta_s: f64) -> ContactSummary {
+        self.contact_summary_at(q, &self.angles(theta_s))
+    }
+
+    /// [`Bearing::contact_summary`] with the angles already taken.
+    pub fn contact_summary_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactSummary {
         let mut s = ContactSummary::default();
-        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
+        self.for_each_loaded_ball(q, angles, |b: &BallState| {
             let load = self.hertz(b).0.to_array();
             for (_, i) in b.loaded_lanes() {
                 s.loaded_balls[i] += 1;
