@@ -328,3 +328,37 @@ fn acceleration_just_after_a_contact_onset_is_accurate() {
     let error = (mine[542] - reference[542]).abs() / spread;
     assert!(error < 3e-3, "a_x at t = 0.543 s off by {error:.1e} of its spread");
 }
+
+/// The accuracy of the default tolerance must not depend on where the balls happen to
+/// be: B1 of BENCHMARKS.md (σ = 0.0025 s) at two cage phases ψ0, communication step
+/// 1e-4 s, max|a − a_ref|/std(a_ref) per axis over 0.5–1 s against tolerance 1e-10, below
+/// the 1e-2 of issue 4. Measured: 5.3e-3 and 3.7e-3; 1.2e-2 and 1.5e-2 while a step
+/// ending just past a contact onset was judged on its embedded estimate alone.
+#[test]
+fn acceleration_is_accurate_at_every_cage_phase() {
+    for psi_0 in [0.07, 0.49] {
+        let params = BearingParams { sigma: 0.0025, e: 0.02, psi_0, ..Default::default() };
+        let force = Vector3::new(0.0, 2000.0, 40.0);
+        let run = |tolerance: f64| {
+            let settings = SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
+            let mut sim = Simulation::at_equilibrium(params.clone(), load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
+            sim.set_inputs(Inputs { force, omega_s: 50.0 }, Inputs::default());
+            let mut a = Vec::new();
+            for i in 1..=10_000 {
+                sim.advance_to(i as f64 * 1e-4).unwrap();
+                if i > 5_000 {
+                    a.push(sim.outputs().acceleration);
+                }
+            }
+            a
+        };
+        let (reference, mine) = (run(1e-10), run(sabb::simulation::DEFAULT_TOLERANCE));
+        for axis in 0..3 {
+            let r: Vec<f64> = reference.iter().map(|a| a[axis]).collect();
+            let mean = r.iter().sum::<f64>() / r.len() as f64;
+            let spread = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
+            let worst = mine.iter().zip(&r).map(|(a, x)| (a[axis] - x).abs()).fold(0.0, f64::max) / spread;
+            assert!(worst < 1e-2, "ψ0 = {psi_0}, axis {axis}: acceleration off by {worst:.1e} of its spread");
+        }
+    }
+}

@@ -29,12 +29,23 @@ pub trait OdeProblem {
         JacobianShape::General
     }
     /// Where on the straight line from y0 (at t0) to y1 (at t1) f first stops being
-    /// smooth (a switching function changes sign), as a fraction of the way in [0, 1];
-    /// `None` if nowhere. Adaptive solvers end their steps just past such points, so
-    /// that no step carries a kink inside, where its error estimate would not hold.
-    fn first_switch(&self, _t0: f64, _y0: &State, _t1: f64, _y1: &State) -> Option<f64> {
+    /// smooth (a switching function changes sign); `None` if nowhere. Adaptive solvers
+    /// end their steps just past such points, so that no step carries a kink inside,
+    /// where its error estimate would not hold.
+    fn first_switch(&self, _t0: f64, _y0: &State, _t1: f64, _y1: &State) -> Option<Switch> {
         None
     }
+}
+
+/// A point where f stops being smooth, as [`OdeProblem::first_switch`] reports it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Switch {
+    /// Where the first one is, as a fraction of the way from y0 to y1, in [0, 1].
+    pub at: f64,
+    /// Somewhere on the way a term of f that was identically zero starts (a ball comes
+    /// into contact), rather than only terms ending (balls leaving it). A term starts
+    /// like (t − t_s)^k with k < 1, so f just past it is rougher than anything before.
+    pub starts: bool,
 }
 
 /// Work counters, accumulated over calls.
@@ -154,7 +165,7 @@ impl OdeProblem for BearingProblem<'_> {
     }
 
     /// A ball coming into or out of contact (Q ∝ δ^1.5 and the tangent damping ∝ δ^0.5).
-    fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<f64> {
+    fn first_switch(&self, _t0: f64, y0: &State, _t1: f64, y1: &State) -> Option<Switch> {
         let n = self.bearing.ball_count();
         let mut cache = self.cache.switch.borrow_mut();
         // The slot that holds y0, if one does; the other one takes y1.
@@ -168,15 +179,16 @@ impl OdeProblem for BearingProblem<'_> {
         let ((_, g0), (key1, g1)) = if start == 0 { (&*a, b) } else { (&*b, a) };
         self.bearing.contact_functions_at(&displacement(y1), &self.angles(shaft_angle(y1)), &mut g1[..n]);
         *key1 = *y1;
-        let mut first: Option<f64> = None;
+        let (mut first, mut starts) = (None::<f64>, false);
         for (&a, &b) in g0[..n].iter().zip(&g1[..n]) {
             if (a > 0.0) != (b > 0.0) {
                 // Linear in between: the contact function moves smoothly with the state.
                 let at = (a / (a - b)).clamp(0.0, 1.0);
                 first = Some(first.map_or(at, |f| f.min(at)));
+                starts |= b > 0.0;
             }
         }
-        first
+        first.map(|at| Switch { at, starts })
     }
 }
 
@@ -243,11 +255,10 @@ pub(crate) struct SwitchLanding {
 }
 
 impl SwitchLanding {
-    /// The factor by which to shorten the step so that it ends just past `switch` (the
-    /// fraction of the step where [`OdeProblem::first_switch`] found it), or `None` to
-    /// accept the step as it is.
-    pub(crate) fn shorten(&mut self, switch: Option<f64>) -> Option<f64> {
-        match switch {
+    /// The factor by which to shorten the step so that it ends just past `switch` (as
+    /// [`OdeProblem::first_switch`] found it), or `None` to accept the step as it is.
+    pub(crate) fn shorten(&mut self, switch: Option<Switch>) -> Option<f64> {
+        match switch.map(|s| s.at) {
             Some(at) if self.retries < MAX_SWITCH_RETRIES && at > SWITCH_TAIL && at < 1.0 - SWITCH_TAIL => {
                 self.retries += 1;
                 Some(at * (1.0 + 0.5 * SWITCH_TAIL))
@@ -344,14 +355,24 @@ mod tests {
         let problem = BearingProblem::new(&bearing, InputRamp::constant(Inputs::default()), &cache);
         let below = state(Vector3::new(0.0, -1e-7, 0.0), Vector3::zeros(), 0.3);
         let above = state(Vector3::new(0.0, 1e-6, 0.0), Vector3::zeros(), 0.3);
-        let at = problem.first_switch(0.0, &below, 1e-4, &above).expect("balls come into contact");
-        assert!((at - 1.0 / 11.0).abs() < 1e-3, "{at}");
-        // And back out, at the mirrored point.
+        let on = problem.first_switch(0.0, &below, 1e-4, &above).expect("balls come into contact");
+        assert!((on.at - 1.0 / 11.0).abs() < 1e-3, "{on:?}");
+        assert!(on.starts, "{on:?}");
+        // And back, at the mirrored point (where the lower balls come into contact again).
         let back = problem.first_switch(0.0, &above, 1e-4, &below).expect("balls leave contact");
-        assert!((back - 10.0 / 11.0).abs() < 1e-3, "{back}");
+        assert!((back.at - 10.0 / 11.0).abs() < 1e-3, "{back:?}");
         // Moving within the loaded region switches nothing.
         let further = state(Vector3::new(0.0, 2e-6, 0.0), Vector3::zeros(), 0.3);
         assert_eq!(problem.first_switch(0.0, &above, 1e-4, &further), None);
+        // Only leaving, with clearance: from 3 µm down to 0.5 µm every loaded ball comes free.
+        let clearance = BearingParams { n_b: 12, p_n: 2e-6, ..Default::default() };
+        let bearing = Bearing::new(clearance);
+        let cache = ProblemCache::default();
+        let problem = BearingProblem::new(&bearing, InputRamp::constant(Inputs::default()), &cache);
+        let loaded = state(Vector3::new(0.0, 3e-6, 0.0), Vector3::zeros(), 0.3);
+        let free = state(Vector3::new(0.0, 0.5e-6, 0.0), Vector3::zeros(), 0.3);
+        let off = problem.first_switch(0.0, &loaded, 1e-4, &free).expect("balls leave contact");
+        assert!(!off.starts, "{off:?}");
     }
 
     #[test]

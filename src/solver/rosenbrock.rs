@@ -135,6 +135,16 @@ pub const RODAS4: Tableau<6> = rodas_type(
 
 const SAFETY: f64 = 0.9;
 
+/// How much larger than its embedded estimate the error of a step holding the start of a
+/// term is taken to be. On such a step the stages at t + h see the new term while the
+/// Jacobian and the first stages do not, and both embedded solutions err alike: measured
+/// on the stiff benchmark cases at tolerance 1e-7, the true local error of these steps
+/// was up to 34× their estimate (median 1.2×), against 0.4× for ordinary steps. Without
+/// the factor, the acceleration on the 1e-4 s grid of B1 exceeded 1e-2 of its spread at
+/// two of eight cage phases (1.2e-2, 1.5e-2); with 4 the worst of B1, B2 and B5 over
+/// those phases is 5.5e-3, for 1–4 % more work (16 gives 5.3e-3 for 6–9 %).
+const ONSET_ERROR_FACTOR: f64 = 4.0;
+
 /// x^(1/4) for the step-size factors: two square roots cost a tenth of `powf`.
 fn quartic_root(x: f64) -> f64 {
     x.sqrt().sqrt()
@@ -269,12 +279,16 @@ impl Integrator for Rosenbrock {
             // A kink inside the step: end the step just past it instead, whatever the error
             // estimate says (across a kink it means nothing, and a step shrunk by the
             // controller would fall short of the kink and approach it in many steps).
-            if let Some(factor) = landing.shorten(problem.first_switch(*t, y, *t + h, &y_new)) {
+            let switch = problem.first_switch(*t, y, *t + h, &y_new);
+            if let Some(factor) = landing.shorten(switch) {
                 stats.rejected_steps += 1;
                 retrying = true;
                 self.next_step = factor * h;
                 continue;
             }
+            // A step that holds the start of a term (it ends just past a ball coming into
+            // contact) is judged on a larger error than its estimate: see ONSET_ERROR_FACTOR.
+            let norm = if switch.is_some_and(|s| s.starts) { norm * ONSET_ERROR_FACTOR } else { norm };
             // Step-size control of Hairer & Wanner's RODAS: the classical factor, and after
             // an accepted step Gustafsson's predictive factor when that is smaller; no
             // growth right after a rejection.
@@ -318,7 +332,7 @@ impl Integrator for Rosenbrock {
 #[cfg(test)]
 mod tests {
     use super::super::test_problems::*;
-    use super::super::SWITCH_TAIL;
+    use super::super::{Switch, SWITCH_TAIL};
     use super::*;
 
     #[test]
@@ -423,10 +437,10 @@ mod tests {
             }
             Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
         }
-        fn first_switch(&self, t0: f64, y0: &State, t1: f64, y1: &State) -> Option<f64> {
+        fn first_switch(&self, t0: f64, y0: &State, t1: f64, y1: &State) -> Option<Switch> {
             self.checked.borrow_mut().push((t0, t1));
             let (g0, g1) = (y0[6] - self.t_k, y1[6] - self.t_k);
-            (self.report && (g0 > 0.0) != (g1 > 0.0)).then(|| g0 / (g0 - g1))
+            (self.report && (g0 > 0.0) != (g1 > 0.0)).then(|| Switch { at: g0 / (g0 - g1), starts: g1 > 0.0 })
         }
     }
 
