@@ -291,6 +291,21 @@ fn bdf_starts_again_when_an_input_jumps_and_follows_the_jump() {
     assert!((q - reference).amax() <= 1e-6 * reference.amax(), "{q} vs {reference}");
 }
 
+/// A benchmark case of BENCHMARKS.md (b): at the static equilibrium under
+/// F = (0, 2000, 40) N, with ω_s switched to 50 rad/s at t = 0, RODAS4P at `tolerance`.
+fn benchmark_case(params: &BearingParams, tolerance: f64) -> Simulation {
+    let settings = SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
+    let mut sim = Simulation::at_equilibrium(params.clone(), load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
+    sim.set_inputs(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 }, Inputs::default());
+    sim
+}
+
+/// The standard deviation of `x`.
+fn spread(x: &[f64]) -> f64 {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+}
+
 /// B2 of BENCHMARKS.md (σ = 0.0025 s, inner waviness) has a ball coming into contact
 /// 62 ns before the communication point t = 0.543 s. The acceleration reported there
 /// must be as good as anywhere else: within 3e-3 of its spread from a reference at
@@ -299,11 +314,8 @@ fn bdf_starts_again_when_an_input_jumps_and_follows_the_jump() {
 #[test]
 fn acceleration_just_after_a_contact_onset_is_accurate() {
     let params = BearingParams { sigma: 0.0025, e: 0.02, p_irw: 2e-6, n_irw: 7, ..Default::default() };
-    let force = Vector3::new(0.0, 2000.0, 40.0);
     let run = |tolerance: f64| {
-        let settings = SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
-        let mut sim = Simulation::at_equilibrium(params.clone(), load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
-        sim.set_inputs(Inputs { force, omega_s: 50.0 }, Inputs::default());
+        let mut sim = benchmark_case(&params, tolerance);
         let mut a_x = Vec::new();
         for i in 1..=543 {
             sim.advance_to(i as f64 * 1e-3).unwrap();
@@ -322,10 +334,7 @@ fn acceleration_just_after_a_contact_onset_is_accurate() {
         bearing.contact_summary(&displacement(&before), shaft_angle(&before)).loaded_balls,
     );
     assert_ne!(loaded_now, loaded_before, "no contact onset just before t = 0.543 s: the case no longer tests it");
-    let tail = &reference[300..];
-    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
-    let spread = (tail.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / tail.len() as f64).sqrt();
-    let error = (mine[542] - reference[542]).abs() / spread;
+    let error = (mine[542] - reference[542]).abs() / spread(&reference[300..]);
     assert!(error < 3e-3, "a_x at t = 0.543 s off by {error:.1e} of its spread");
 }
 
@@ -338,11 +347,8 @@ fn acceleration_just_after_a_contact_onset_is_accurate() {
 fn acceleration_is_accurate_at_every_cage_phase() {
     for psi_0 in [0.07, 0.49] {
         let params = BearingParams { sigma: 0.0025, e: 0.02, psi_0, ..Default::default() };
-        let force = Vector3::new(0.0, 2000.0, 40.0);
         let run = |tolerance: f64| {
-            let settings = SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
-            let mut sim = Simulation::at_equilibrium(params.clone(), load(0.0, 2000.0, 40.0), settings, 0.0).unwrap();
-            sim.set_inputs(Inputs { force, omega_s: 50.0 }, Inputs::default());
+            let mut sim = benchmark_case(&params, tolerance);
             let mut a = Vec::new();
             for i in 1..=10_000 {
                 sim.advance_to(i as f64 * 1e-4).unwrap();
@@ -355,9 +361,7 @@ fn acceleration_is_accurate_at_every_cage_phase() {
         let (reference, mine) = (run(1e-10), run(sabb::simulation::DEFAULT_TOLERANCE));
         for axis in 0..3 {
             let r: Vec<f64> = reference.iter().map(|a| a[axis]).collect();
-            let mean = r.iter().sum::<f64>() / r.len() as f64;
-            let spread = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
-            let worst = mine.iter().zip(&r).map(|(a, x)| (a[axis] - x).abs()).fold(0.0, f64::max) / spread;
+            let worst = mine.iter().zip(&r).map(|(a, x)| (a[axis] - x).abs()).fold(0.0, f64::max) / spread(&r);
             assert!(worst < 1e-2, "ψ0 = {psi_0}, axis {axis}: acceleration off by {worst:.1e} of its spread");
         }
     }
