@@ -6,6 +6,7 @@ use std::fmt;
 use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
+use crate::bearing::contact::Angles;
 use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, State};
 use crate::solver::{Bdf, BearingProblem, Integrator, ProblemCache, Rk4, Rosenbrock, Solver, SolverError, Stats};
 
@@ -230,22 +231,27 @@ impl Simulation {
 
 /// The outputs of `bearing` at state y with inputs u.
 pub fn outputs_at(bearing: &Bearing, y: &State, u: &Inputs) -> Outputs {
-    outputs_from(bearing, y, u, &bearing.evaluate(y, u))
+    let angles = bearing.angles(shaft_angle(y));
+    outputs_with(bearing, y, u, &bearing.evaluate_at(y, u, &angles), &angles)
 }
 
 /// [`outputs_at`] with the equations of motion at (y, u) already evaluated.
 pub fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation) -> Outputs {
+    outputs_with(bearing, y, u, e, &bearing.angles(shaft_angle(y)))
+}
+
+/// [`outputs_from`] with the angles of θ_s (`bearing.angles(y[6])`) already taken.
+fn outputs_with(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation, angles: &Angles) -> Outputs {
     let q = displacement(y);
     let v = velocity(y);
     let theta = shaft_angle(y);
-    let angles = bearing.angles(theta);
-    let summary = bearing.contact_summary_at(&q, &angles);
+    let summary = bearing.contact_summary_at(&q, angles);
     Outputs {
         displacement: q,
         velocity: v,
         acceleration: e.acceleration,
         restoring_force: e.restoring_force,
-        secant_stiffness: bearing.secant_from(&q, &angles, &e.restoring_force, &e.tangent_diagonal),
+        secant_stiffness: bearing.secant_from(&q, angles, &e.restoring_force, &e.tangent_diagonal),
         tangent_stiffness: e.tangent_diagonal,
         transmitted_force: e.transmitted_force(&v),
         shaft_angle: theta,
