@@ -242,8 +242,8 @@ pub const MIN_STEP: f64 = 1e-13;
 /// 2 % was too wide: a ball that comes into contact in the last 2 % of a step ending on a
 /// communication point leaves its onset inside the step, unresolved, and the acceleration
 /// reported there was off by 7.1e-3 of its standard deviation (B2 of BENCHMARKS.md, a
-/// grid point 62 ns after an onset). At 0.5 % the worst of the stiff cases falls to
-/// 1.3e-3 on the 1e-3 s grid (2.8e-3 on the 1e-4 s grid) for the same work.
+/// grid point 62 ns after an onset). At 0.5 % B2's worst falls to 1.3e-3 on the 1e-3 s
+/// grid (7.7e-3 to 2.8e-3 on the 1e-4 s grid) for the same work.
 pub(crate) const SWITCH_TAIL: f64 = 0.005;
 /// Retries in a row before a switch that keeps moving (a grazing ball) is given up.
 pub(crate) const MAX_SWITCH_RETRIES: u32 = 3;

@@ -138,8 +138,9 @@ const SAFETY: f64 = 0.9;
 /// How much larger than its embedded estimate the error of a step holding the start of a
 /// term is taken to be. On such a step the stages at t + h see the new term while the
 /// Jacobian and the first stages do not, and both embedded solutions err alike: measured
-/// on the stiff benchmark cases at tolerance 1e-7, the true local error of these steps
-/// was up to 34× their estimate (median 1.2×), against 0.4× for ordinary steps. Without
+/// on B1 of BENCHMARKS.md at tolerance 1e-7, the true local error of the steps that land
+/// on a switch was up to 34× their estimate (median 1.2×), against 0.4× for ordinary
+/// steps. Without
 /// the factor, the acceleration on the 1e-4 s grid of B1 exceeded 1e-2 of its spread at
 /// two of eight cage phases (1.2e-2, 1.5e-2); with 4 the worst of B1, B2 and B5 over
 /// those phases is 5.5e-3, for 1–4 % more work (16 gives 5.3e-3 for 6–9 %).
