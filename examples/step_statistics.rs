@@ -45,15 +45,17 @@ struct Run {
     /// (q, a) at the communication points of the second half.
     samples: Vec<[f64; 6]>,
     step_starts: Vec<(f64, State)>,
+    /// Contact switches between consecutive step starts (see [`switches`]).
+    switches: Vec<(f64, i32)>,
 }
 
 fn run(params: &BearingParams, force: Vector3<f64>, tolerance: f64, comm: f64) -> Run {
     let at_rest = Inputs { force, omega_s: 0.0 };
     let start = Simulation::at_equilibrium(params.clone(), at_rest, SolverSettings::default(), 0.0).expect("valid case");
-    let bearing = Bearing::new(params.clone());
+    let bearing = start.bearing();
     let inputs = Inputs { omega_s: 50.0, ..at_rest };
     let cache = ProblemCache::default();
-    let problem = Recording { problem: BearingProblem::new(&bearing, InputRamp::constant(inputs), &cache), step_starts: RefCell::default() };
+    let problem = Recording { problem: BearingProblem::new(bearing, InputRamp::constant(inputs), &cache), step_starts: RefCell::default() };
     let mut solver = Rosenbrock::new(tolerance, nominal_state(params));
     let (mut t, mut y, mut stats) = (0.0, *start.state(), Stats::default());
     let n = (1.0 / comm).round() as usize;
@@ -66,7 +68,10 @@ fn run(params: &BearingParams, force: Vector3<f64>, tolerance: f64, comm: f64) -
             samples.push([y[0], y[1], y[2], a.x, a.y, a.z]);
         }
     }
-    Run { wall: clock.elapsed().as_secs_f64(), stats, samples, step_starts: problem.step_starts.into_inner() }
+    let wall = clock.elapsed().as_secs_f64();
+    let step_starts = problem.step_starts.into_inner();
+    let switches = switches(bearing, &step_starts);
+    Run { wall, stats, samples, step_starts, switches }
 }
 
 /// Worst max|x − x_ref| / std(x_ref) over the axes of q (0..3) and of a (3..6).
@@ -138,8 +143,7 @@ fn main() {
     );
     println!("  against tolerance 1e-10 over 0.5–1 s, worst axis: err q {err_q:.1e}, err a {err_a:.1e}");
 
-    let bearing = Bearing::new(params);
-    let found = switches(&bearing, &mine.step_starts);
+    let found = &mine.switches;
     let onsets = found.iter().filter(|s| s.1 > 0).count();
     println!("  contact switches: {} ({onsets} onsets, {} losses)", found.len(), found.len() - onsets);
 

@@ -140,10 +140,9 @@ const SAFETY: f64 = 0.9;
 /// Jacobian and the first stages do not, and both embedded solutions err alike: measured
 /// on B1 of BENCHMARKS.md at tolerance 1e-7, the true local error of the steps that land
 /// on a switch was up to 34× their estimate (median 1.2×), against 0.4× for ordinary
-/// steps. Without
-/// the factor, the acceleration on the 1e-4 s grid of B1 exceeded 1e-2 of its spread at
-/// two of eight cage phases (1.2e-2, 1.5e-2); with 4 the worst of B1, B2 and B5 over
-/// those phases is 5.5e-3, for 1–4 % more work (16 gives 5.3e-3 for 6–9 %).
+/// steps. Without the factor, the acceleration on the 1e-4 s grid of B1 exceeded 1e-2 of
+/// its spread at two of eight cage phases (1.2e-2, 1.5e-2); with 4 the worst of B1, B2
+/// and B5 over those phases is 5.5e-3, for 1–4 % more work (16 gives 5.3e-3 for 6–9 %).
 const ONSET_ERROR_FACTOR: f64 = 4.0;
 
 /// x^(1/4) for the step-size factors: two square roots cost a tenth of `powf`.
