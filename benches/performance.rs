@@ -5,7 +5,6 @@
 //! scripts/bench.sh does that pinned to one core.
 
 #[path = "../tests/abi/mod.rs"]
-#[allow(dead_code)]
 mod abi;
 
 use std::fmt::Write as _;

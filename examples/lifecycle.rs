@@ -4,7 +4,6 @@
 //! `cargo run --release --example lifecycle -- 10000`
 
 #[path = "../tests/abi/mod.rs"]
-#[allow(dead_code)]
 mod abi;
 
 use abi::{Fmu, OK};

@@ -121,10 +121,7 @@ fn execute(calls: &[Call]) -> Result<usize, TestCaseError> {
                     }
                     s
                 }
-                Call::SaveState => {
-                    let s = (api.fmi2GetFMUstate)(f.c, &mut saved);
-                    s
-                }
+                Call::SaveState => (api.fmi2GetFMUstate)(f.c, &mut saved),
                 Call::RestoreState => {
                     if saved.is_null() {
                         (api.fmi2SetFMUstate)(f.c, null_mut())

@@ -55,7 +55,7 @@ const _: () = assert!(std::mem::offset_of!(Component, magic) == 0);
 /// The component behind `c`, if `c` is one of ours and alive.
 unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
     let p = c as *mut Component;
-    if p.is_null() || (p as usize) % std::mem::align_of::<Component>() != 0 {
+    if p.is_null() || !(p as usize).is_multiple_of(std::mem::align_of::<Component>()) {
         return None;
     }
     // The magic alone is read before the pointer is taken for a component.

@@ -249,7 +249,7 @@ impl Integrator for Bdf {
                 let safety = 0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iterations) as f64;
                 let scale = self.atol + y_new.abs() * self.rtol;
                 let error_norm = Self::norm(&(correction * error_constant(order)), &scale);
-                if !(error_norm <= 1.0) {
+                if error_norm.is_nan() || error_norm > 1.0 {
                     stats.rejected_steps += 1;
                     let factor = if error_norm.is_finite() {
                         MIN_FACTOR.max(safety * error_norm.powf(-1.0 / (order as f64 + 1.0)))
