@@ -156,8 +156,7 @@ fn xml(spec: &Spec, guid: &str) -> String {
     for (name, base, display) in UNITS {
         w.write_event(Event::Start(BytesStart::new("Unit").with_attributes([("name", *name)]))).unwrap();
         if !base.is_empty() {
-            w.write_event(Event::Empty(BytesStart::new("BaseUnit").with_attributes(base.iter().copied())))
-                .unwrap();
+            w.write_event(Event::Empty(BytesStart::new("BaseUnit").with_attributes(base.iter().copied()))).unwrap();
         }
         for (d, factor) in display.iter() {
             w.write_event(Event::Empty(

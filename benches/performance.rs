@@ -52,7 +52,14 @@ const BDF_TOLERANCE: f64 = 1e-8;
 /// One run through the C ABI; returns (wall seconds, rhs evaluations, q and a samples per axis).
 fn run(b: &Bench, n_b: usize, method: Method, comm: f64) -> (f64, f64, Vec<[f64; 6]>) {
     let fmu = Fmu::new("bench");
-    let mut set = vec![("sigma", b.sigma), ("e", 0.02), ("F_x", b.force[0]), ("F_y", b.force[1]), ("F_z", b.force[2]), ("N_b", n_b as f64)];
+    let mut set = vec![
+        ("sigma", b.sigma),
+        ("e", 0.02),
+        ("F_x", b.force[0]),
+        ("F_y", b.force[1]),
+        ("F_z", b.force[2]),
+        ("N_b", n_b as f64),
+    ];
     if b.p_irw > 0.0 {
         set.extend([("P_irw", b.p_irw), ("N_irw", 7.0)]);
     }
@@ -131,7 +138,10 @@ fn reference(b: &Bench) -> Vec<[f64; 6]> {
 /// A case run with `method`: best wall time of 3 at communication step 1e-3 s, its RHS
 /// evaluations, and its errors per axis on its own 1e-3 s grid and on the 1e-4 s grid.
 fn measure(b: &Bench, method: Method, reference: &[[f64; 6]]) -> (f64, f64, [f64; 6], [f64; 6]) {
-    let (wall, (rhs, samples)) = best_of(3, || { let r = run(b, 11, method, 1e-3); (r.0, (r.1, r.2)) });
+    let (wall, (rhs, samples)) = best_of(3, || {
+        let r = run(b, 11, method, 1e-3);
+        (r.0, (r.1, r.2))
+    });
     let fine = run(b, 11, method, 1e-4).2;
     (wall, rhs, errors(&samples, reference, 10), errors(&fine, reference, 1))
 }
@@ -163,7 +173,8 @@ fn rhs_per_ball(md: &mut String) {
             (t.elapsed().as_secs_f64(), ())
         });
         let ns = best / batch as f64 * 1e9;
-        writeln!(md, "| {n_b} | {} | {} | {ns:.0} | {:.2} |", 2 * n_b, loaded[0] + loaded[1], ns / (2 * n_b) as f64).unwrap();
+        writeln!(md, "| {n_b} | {} | {} | {ns:.0} | {:.2} |", 2 * n_b, loaded[0] + loaded[1], ns / (2 * n_b) as f64)
+            .unwrap();
     }
     writeln!(md).unwrap();
 }
@@ -177,12 +188,29 @@ fn main() {
     // `--quick`: only (b), for tuning.
     let quick = args.iter().any(|a| a == "--quick");
     let mut md = String::new();
-    let commit = std::process::Command::new("git").args(["rev-parse", "--short", "HEAD"]).output().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_default();
-    let cpu = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())).unwrap_or_default();
-    let date = std::process::Command::new("date").args(["-u", "+%Y-%m-%d %H:%M UTC"]).output().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_default();
+    let commit = std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_default();
+    let date = std::process::Command::new("date")
+        .args(["-u", "+%Y-%m-%d %H:%M UTC"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
     writeln!(md, "# Benchmarks\n").unwrap();
     writeln!(md, "Regenerate with `bash scripts/bench.sh` (it runs `cargo bench --bench performance -- --write BENCHMARKS.md` pinned to one core with `taskset -c 0`).\n").unwrap();
-    let cores = std::fs::read_to_string("/proc/cpuinfo").map(|s| s.lines().filter(|l| l.starts_with("processor")).count()).unwrap_or(0);
+    let cores = std::fs::read_to_string("/proc/cpuinfo")
+        .map(|s| s.lines().filter(|l| l.starts_with("processor")).count())
+        .unwrap_or(0);
     writeln!(md, "Machine: {cpu}, {cores} logical cores, this process pinned to one; {date}; commit {commit}. Wall times are the best of 3 runs; overheads below ~200 ns are within the noise.\n").unwrap();
     if !quick {
         rhs_per_ball(&mut md);
@@ -198,8 +226,21 @@ fn main() {
         let finer = run(&b, 11, Method::Adaptive(1e-10), 1e-4).2;
         let converged = worst(&errors(reference, &finer, 1));
         let (wall, rhs, e3, e4) = measure(&b, Method::Adaptive(DEFAULT), reference);
-        writeln!(md, "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} | {:.0e} / {:.0e} |", b.name, wall * 1e3, DURATION / wall, rhs,
-            fmt3(&e3[..3]), fmt3(&e3[3..]), fmt3(&e4[..3]), fmt3(&e4[3..]), converged.0, converged.1).unwrap();
+        writeln!(
+            md,
+            "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} | {:.0e} / {:.0e} |",
+            b.name,
+            wall * 1e3,
+            DURATION / wall,
+            rhs,
+            fmt3(&e3[..3]),
+            fmt3(&e3[3..]),
+            fmt3(&e4[..3]),
+            fmt3(&e4[3..]),
+            converged.0,
+            converged.1
+        )
+        .unwrap();
         if quick {
             continue;
         }
@@ -214,7 +255,10 @@ fn main() {
             }
             let e = worst(&errors(&s, reference, 10));
             if e.0 <= target.0 && e.1 <= target.1 {
-                let (w, (rhs_k, s)) = best_of(3, || { let r = run(&b, 11, Method::Rk4(h), 1e-3); (r.0, (r.1, r.2)) });
+                let (w, (rhs_k, s)) = best_of(3, || {
+                    let r = run(&b, 11, Method::Rk4(h), 1e-3);
+                    (r.0, (r.1, r.2))
+                });
                 let e = worst(&errors(&s, reference, 10));
                 found = Some((h, w, rhs_k, e));
                 break;
@@ -223,13 +267,30 @@ fn main() {
         }
         match found {
             Some((h, w, rhs_k, e)) => {
-                writeln!(rk4_rows, "| {} | {:.2e} | {:.2} | {:.0} | {:.0} | {:.1e} / {:.1e} | {:.1}× |", b.name, h, w * 1e3, DURATION / w, rhs_k, e.0, e.1, rhs_k / rhs).unwrap();
+                writeln!(
+                    rk4_rows,
+                    "| {} | {:.2e} | {:.2} | {:.0} | {:.0} | {:.1e} / {:.1e} | {:.1}× |",
+                    b.name,
+                    h,
+                    w * 1e3,
+                    DURATION / w,
+                    rhs_k,
+                    e.0,
+                    e.1,
+                    rhs_k / rhs
+                )
+                .unwrap();
                 summary.push((b.name, DURATION / wall, ("", rhs_k / rhs), worst(&e3)));
             }
             None => {
                 // Not even 5e-7 s (8e6 evaluations) is as accurate: the saving is at least that ratio.
                 let bound = 4.0 * DURATION / 5e-7 / rhs;
-                writeln!(rk4_rows, "| {} | below 5e-7 (none of the steps tried is as accurate) | | | > 8000000 | | > {bound:.0}× |", b.name).unwrap();
+                writeln!(
+                    rk4_rows,
+                    "| {} | below 5e-7 (none of the steps tried is as accurate) | | | > 8000000 | | > {bound:.0}× |",
+                    b.name
+                )
+                .unwrap();
                 summary.push((b.name, DURATION / wall, ("> ", bound), worst(&e3)));
             }
         }
@@ -241,8 +302,19 @@ fn main() {
     let mut bdf_summary = Vec::new();
     for (b, reference) in cases().into_iter().zip(&references) {
         let (wall, rhs, e3, e4) = measure(&b, Method::Bdf(BDF_TOLERANCE), reference);
-        writeln!(md, "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} |", b.name, wall * 1e3, DURATION / wall, rhs,
-            fmt3(&e3[..3]), fmt3(&e3[3..]), fmt3(&e4[..3]), fmt3(&e4[3..])).unwrap();
+        writeln!(
+            md,
+            "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} |",
+            b.name,
+            wall * 1e3,
+            DURATION / wall,
+            rhs,
+            fmt3(&e3[..3]),
+            fmt3(&e3[3..]),
+            fmt3(&e4[..3]),
+            fmt3(&e4[3..])
+        )
+        .unwrap();
         let (q3, a3) = worst(&e3);
         let (q4, a4) = worst(&e4);
         bdf_summary.push((b.name, DURATION / wall, (q3.max(q4), a3.max(a4))));
@@ -251,7 +323,11 @@ fn main() {
         print!("{md}");
         return;
     }
-    writeln!(md, "\n## (c) The paper's fixed-step RK4 at the largest step (1e-3/n s) as accurate as (b) on the 1e-3 grid\n").unwrap();
+    writeln!(
+        md,
+        "\n## (c) The paper's fixed-step RK4 at the largest step (1e-3/n s) as accurate as (b) on the 1e-3 grid\n"
+    )
+    .unwrap();
     writeln!(md, "| case | RK4 step (s) | wall (ms) | real-time factor | RHS evaluations | err q / err a (worst axis) | RHS ratio RK4 / RODAS4P |\n|---|---|---|---|---|---|---|").unwrap();
     md.push_str(&rk4_rows);
 
@@ -272,7 +348,13 @@ fn main() {
     });
     let (core_wall, _) = best_of(3, || {
         let params = BearingParams { sigma: b.sigma, e: 0.02, ..Default::default() };
-        let mut sim = Simulation::at_equilibrium(params, Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 0.0 }, SolverSettings::default(), 0.0).unwrap();
+        let mut sim = Simulation::at_equilibrium(
+            params,
+            Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 0.0 },
+            SolverSettings::default(),
+            0.0,
+        )
+        .unwrap();
         sim.set_inputs(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: OMEGA }, Inputs::default());
         let t = Instant::now();
         for k in 0..steps {
@@ -296,19 +378,39 @@ fn main() {
     };
     writeln!(md, "| | per call |\n|---|---|").unwrap();
     writeln!(md, "| fmi2DoStep(h = 1e-6 s), B1 | {:.0} ns |", abi_wall / steps as f64 * 1e9).unwrap();
-    writeln!(md, "| the same integration in the Rust core (Simulation::advance_to) | {:.0} ns |", core_wall / steps as f64 * 1e9).unwrap();
-    writeln!(md, "| overhead of the FMI layer per doStep (difference) | {:.0} ns |", (abi_wall - core_wall) / steps as f64 * 1e9).unwrap();
-    writeln!(md, "| fmi2SetReal(1 input) + fmi2GetReal(all {} Real outputs, recomputed) | {:.0} ns |", abi::real_outputs().len(), get_ns).unwrap();
+    writeln!(
+        md,
+        "| the same integration in the Rust core (Simulation::advance_to) | {:.0} ns |",
+        core_wall / steps as f64 * 1e9
+    )
+    .unwrap();
+    writeln!(
+        md,
+        "| overhead of the FMI layer per doStep (difference) | {:.0} ns |",
+        (abi_wall - core_wall) / steps as f64 * 1e9
+    )
+    .unwrap();
+    writeln!(
+        md,
+        "| fmi2SetReal(1 input) + fmi2GetReal(all {} Real outputs, recomputed) | {:.0} ns |",
+        abi::real_outputs().len(),
+        get_ns
+    )
+    .unwrap();
 
     // (e) N_b sweep of B1.
     writeln!(md, "\n## (e) Cost against the number of balls (B1, 1 s, communication step 1e-3 s)\n").unwrap();
     writeln!(md, "| N_b | wall (ms) | RHS evaluations | µs per RHS evaluation (incl. Jacobian, LU) | ns per ball per RHS |\n|---|---|---|---|---|").unwrap();
     let mut per_ball = Vec::new();
     for n_b in [7usize, 11, 20, 40, 80] {
-        let (wall, (rhs, _)) = best_of(3, || { let r = run(b, n_b, Method::Adaptive(DEFAULT), 1e-3); (r.0, (r.1, r.2)) });
+        let (wall, (rhs, _)) = best_of(3, || {
+            let r = run(b, n_b, Method::Adaptive(DEFAULT), 1e-3);
+            (r.0, (r.1, r.2))
+        });
         let us = wall / rhs * 1e6;
         per_ball.push((n_b as f64, us));
-        writeln!(md, "| {n_b} | {:.2} | {rhs:.0} | {us:.3} | {:.2} |", wall * 1e3, us * 1e3 / (2 * n_b) as f64).unwrap();
+        writeln!(md, "| {n_b} | {:.2} | {rhs:.0} | {us:.3} | {:.2} |", wall * 1e3, us * 1e3 / (2 * n_b) as f64)
+            .unwrap();
     }
     let (n, m) = (per_ball.len() as f64, per_ball.iter().map(|p| p.0).sum::<f64>() / per_ball.len() as f64);
     let mean_y = per_ball.iter().map(|p| p.1).sum::<f64>() / n;
@@ -318,7 +420,14 @@ fn main() {
     let intercept = mean_y - slope * m;
     let ss_res: f64 = per_ball.iter().map(|p| (p.1 - intercept - slope * p.0).powi(2)).sum();
     let ss_tot: f64 = per_ball.iter().map(|p| (p.1 - mean_y).powi(2)).sum();
-    writeln!(md, "\nLinear fit of the cost per RHS evaluation: {:.3} µs + {:.1} ns × N_b, R² = {:.4}.", intercept, slope * 1e3, 1.0 - ss_res / ss_tot).unwrap();
+    writeln!(
+        md,
+        "\nLinear fit of the cost per RHS evaluation: {:.3} µs + {:.1} ns × N_b, R² = {:.4}.",
+        intercept,
+        slope * 1e3,
+        1.0 - ss_res / ss_tot
+    )
+    .unwrap();
 
     // The accuracy at a tighter tolerance, for the cases where 1e-6 misses 1e-2 in a.
     writeln!(md, "\n## Accuracy and cost against the tolerance (communication step 1e-4 s, errors on the 1e-4 grid, worst axis)\n").unwrap();
@@ -327,7 +436,8 @@ fn main() {
         for tol in [1e-5, 1e-6, 1e-7, 1e-8] {
             let (wall, rhs, _, e4) = measure(&b, Method::Adaptive(tol), reference);
             let e = worst(&e4);
-            writeln!(md, "| {} | {tol:.0e} | {:.2} | {rhs:.0} | {:.1e} | {:.1e} |", b.name, wall * 1e3, e.0, e.1).unwrap();
+            writeln!(md, "| {} | {tol:.0e} | {:.2} | {rhs:.0} | {:.1e} | {:.1e} |", b.name, wall * 1e3, e.0, e.1)
+                .unwrap();
         }
     }
 
@@ -336,7 +446,12 @@ fn main() {
     writeln!(md, "| case | RODAS4P (default) real-time factor | RHS saving vs RK4 | worst err q / err a (1e-3 grid) | BDF ({BDF_TOLERANCE:.0e}) real-time factor | BDF worst err q / err a (both grids) |\n|---|---|---|---|---|---|").unwrap();
     // A saving is a lower bound ("> ") when no RK4 step tried was as accurate.
     for ((name, rtf, (bound, saving), e), (_, bdf_rtf, bdf_e)) in summary.into_iter().zip(bdf_summary) {
-        writeln!(md, "| {name} | {rtf:.0} | {bound}{saving:.1}× | {:.1e} / {:.1e} | {bdf_rtf:.0} | {:.1e} / {:.1e} |", e.0, e.1, bdf_e.0, bdf_e.1).unwrap();
+        writeln!(
+            md,
+            "| {name} | {rtf:.0} | {bound}{saving:.1}× | {:.1e} / {:.1e} | {bdf_rtf:.0} | {:.1e} / {:.1e} |",
+            e.0, e.1, bdf_e.0, bdf_e.1
+        )
+        .unwrap();
     }
     print!("{md}");
     if let Some(path) = write {

@@ -51,11 +51,15 @@ struct Run {
 
 fn run(params: &BearingParams, force: Vector3<f64>, tolerance: f64, comm: f64) -> Run {
     let at_rest = Inputs { force, omega_s: 0.0 };
-    let start = Simulation::at_equilibrium(params.clone(), at_rest, SolverSettings::default(), 0.0).expect("valid case");
+    let start =
+        Simulation::at_equilibrium(params.clone(), at_rest, SolverSettings::default(), 0.0).expect("valid case");
     let bearing = start.bearing();
     let inputs = Inputs { omega_s: 50.0, ..at_rest };
     let cache = ProblemCache::default();
-    let problem = Recording { problem: BearingProblem::new(bearing, InputRamp::constant(inputs), &cache), step_starts: RefCell::default() };
+    let problem = Recording {
+        problem: BearingProblem::new(bearing, InputRamp::constant(inputs), &cache),
+        step_starts: RefCell::default(),
+    };
     let mut solver = Rosenbrock::new(tolerance, nominal_state(params));
     let (mut t, mut y, mut stats) = (0.0, *start.state(), Stats::default());
     let n = (1.0 / comm).round() as usize;
@@ -127,7 +131,8 @@ fn main() {
         other => panic!("unknown case {other}: B1 to B5"),
     };
     let (tolerance, comm, psi_0) = (arg("tol", 1e-7), arg("comm", 1e-3), arg("psi0", 0.0));
-    let params = BearingParams { sigma, e: 0.02, p_irw: if wavy { 2e-6 } else { 0.0 }, n_irw: 7, psi_0, ..Default::default() };
+    let params =
+        BearingParams { sigma, e: 0.02, p_irw: if wavy { 2e-6 } else { 0.0 }, n_irw: 7, psi_0, ..Default::default() };
     let mine = run(&params, force, tolerance, comm);
     let reference = run(&params, force, 1e-10, comm);
     let (err_q, err_a) = worst_errors(&mine.samples, &reference.samples);
@@ -164,12 +169,19 @@ fn main() {
     let steps: Vec<_> = steps.into_iter().filter(|x| x.0 > 0.1).collect();
     println!("  accepted steps after 0.1 s by distance s to the nearest switch:");
     let total = steps.len();
-    for (lo, hi, label) in [(0.0, 1e-5, "s < 10 µs"), (1e-5, 1e-4, "10–100 µs"), (1e-4, 1e-3, "0.1–1 ms"), (1e-3, 3e-3, "1–3 ms"), (3e-3, f64::INFINITY, "s > 3 ms")] {
+    for (lo, hi, label) in [
+        (0.0, 1e-5, "s < 10 µs"),
+        (1e-5, 1e-4, "10–100 µs"),
+        (1e-4, 1e-3, "0.1–1 ms"),
+        (1e-3, 3e-3, "1–3 ms"),
+        (3e-3, f64::INFINITY, "s > 3 ms"),
+    ] {
         let count = steps.iter().filter(|x| x.2 >= lo && x.2 < hi).count();
         println!("    {label:>10}: {count:6} ({:.0} %)", 100.0 * count as f64 / total as f64);
     }
     // Least squares of log h on log s over 2e-5 < s < 3e-3, steps not cut by the grid.
-    let fit: Vec<(f64, f64)> = steps.iter().filter(|x| !x.3 && x.2 > 2e-5 && x.2 < 3e-3).map(|x| (x.2.ln(), x.1.ln())).collect();
+    let fit: Vec<(f64, f64)> =
+        steps.iter().filter(|x| !x.3 && x.2 > 2e-5 && x.2 < 3e-3).map(|x| (x.2.ln(), x.1.ln())).collect();
     let m = fit.len() as f64;
     let (sx, sy) = fit.iter().fold((0.0, 0.0), |acc, p| (acc.0 + p.0, acc.1 + p.1));
     let (sxx, sxy) = fit.iter().fold((0.0, 0.0), |acc, p| (acc.0 + p.0 * p.0, acc.1 + p.0 * p.1));

@@ -5,8 +5,8 @@ use std::fmt;
 
 use nalgebra::Vector3;
 
-use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
 use crate::bearing::contact::Angles;
+use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
 use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, State};
 use crate::solver::{Bdf, BearingProblem, Integrator, ProblemCache, Rk4, Rosenbrock, Solver, SolverError, Stats};
 

@@ -2,8 +2,8 @@
 //! global allocator watches the FMU's own exported functions, linked in from the crate.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::ffi::CString;
 use std::cell::Cell;
+use std::ffi::CString;
 
 use fmi_sys::fmi2::*;
 use sabb::fmi::variables::{vr, Causality, Kind, GUID, VARIABLES};
@@ -58,13 +58,26 @@ extern "C" {
         logging_on: fmi2Boolean,
     ) -> fmi2Component;
     fn fmi2FreeInstance(c: fmi2Component);
-    fn fmi2SetupExperiment(c: fmi2Component, td: fmi2Boolean, tol: f64, t0: f64, sd: fmi2Boolean, t1: f64) -> fmi2Status;
+    fn fmi2SetupExperiment(
+        c: fmi2Component,
+        td: fmi2Boolean,
+        tol: f64,
+        t0: f64,
+        sd: fmi2Boolean,
+        t1: f64,
+    ) -> fmi2Status;
     fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
     fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
     fn fmi2SetInteger(c: fmi2Component, vr: *const u32, n: usize, v: *const i32) -> fmi2Status;
     fn fmi2SetReal(c: fmi2Component, vr: *const u32, n: usize, v: *const f64) -> fmi2Status;
     fn fmi2GetReal(c: fmi2Component, vr: *const u32, n: usize, v: *mut f64) -> fmi2Status;
-    fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const u32, n: usize, o: *const i32, v: *const f64) -> fmi2Status;
+    fn fmi2SetRealInputDerivatives(
+        c: fmi2Component,
+        vr: *const u32,
+        n: usize,
+        o: *const i32,
+        v: *const f64,
+    ) -> fmi2Status;
     fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
 }
 
@@ -90,9 +103,25 @@ fn stepping_getting_and_setting_allocate_nothing() {
     let mut values = vec![0.0; outputs.len()];
     for (sigma, p_irw, solver) in [(0.0025, 0.0, 0), (2.5e-5, 2e-6, 0), (0.0025, 2e-6, 1), (0.0025, 2e-6, 2)] {
         unsafe {
-            let c = fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &functions, 0, 0);
+            let c = fmi2Instantiate(
+                name.as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &functions,
+                0,
+                0,
+            );
             assert!(!c.is_null());
-            assert_eq!(fmi2SetReal(c, [vr::SIGMA, vr::E, vr::P_IRW, vr::F_Y, vr::F_Z].as_ptr(), 5, [sigma, 0.02, p_irw, 2000.0, 40.0].as_ptr()), 0);
+            assert_eq!(
+                fmi2SetReal(
+                    c,
+                    [vr::SIGMA, vr::E, vr::P_IRW, vr::F_Y, vr::F_Z].as_ptr(),
+                    5,
+                    [sigma, 0.02, p_irw, 2000.0, 40.0].as_ptr()
+                ),
+                0
+            );
             if solver == 1 {
                 assert_eq!(fmi2SetReal(c, [vr::RK4_STEP].as_ptr(), 1, [2e-6].as_ptr()), 0);
             }

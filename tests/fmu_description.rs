@@ -98,14 +98,33 @@ fn xml_and_value_reference_table_agree() {
 fn the_contract_names_of_model_md_are_there() {
     let inputs = ["F_x", "F_y", "F_z", "omega_s"];
     let outputs = [
-        "delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z", "a_x", "a_y", "a_z", "Fb_x", "Fb_y", "Fb_z", "k_x", "k_y",
-        "k_z", "theta_s", "omega_c",
+        "delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z", "a_x", "a_y", "a_z", "Fb_x", "Fb_y", "Fb_z", "k_x",
+        "k_y", "k_z", "theta_s", "omega_c",
     ];
     let parameters = [
-        "D_b", "f_ir", "f_or", "alpha_0", "N_b", "M", "K", "sigma", "e", "g", "P_n", "P_irw", "N_irw", "theta0_irw",
-        "P_orw", "N_orw", "theta0_orw", "psi_0", "theta0_s",
+        "D_b",
+        "f_ir",
+        "f_or",
+        "alpha_0",
+        "N_b",
+        "M",
+        "K",
+        "sigma",
+        "e",
+        "g",
+        "P_n",
+        "P_irw",
+        "N_irw",
+        "theta0_irw",
+        "P_orw",
+        "N_orw",
+        "theta0_orw",
+        "psi_0",
+        "theta0_s",
     ];
-    for (names, causality) in [(&inputs[..], Causality::Input), (&outputs[..], Causality::Output), (&parameters[..], Causality::Parameter)] {
+    for (names, causality) in
+        [(&inputs[..], Causality::Input), (&outputs[..], Causality::Output), (&parameters[..], Causality::Parameter)]
+    {
         for name in names {
             let v = VARIABLES.iter().find(|v| v.name == *name).unwrap_or_else(|| panic!("{name} is missing"));
             assert_eq!(v.causality, causality, "{name}");

@@ -71,7 +71,8 @@ fn fmu_outputs_equal_the_rust_core() {
     fmu.enter_initialization_mode().unwrap();
     fmu.exit_initialization_mode().unwrap();
 
-    let mut sim = Simulation::at_equilibrium(params, Inputs { force, omega_s: omega }, SolverSettings::default(), 0.0).unwrap();
+    let mut sim =
+        Simulation::at_equilibrium(params, Inputs { force, omega_s: omega }, SolverSettings::default(), 0.0).unwrap();
 
     let vrs = outputs();
     let mut from_fmu = vec![0.0; vrs.len()];

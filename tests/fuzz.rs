@@ -117,7 +117,11 @@ fn execute(calls: &[Call]) -> Result<usize, TestCaseError> {
                     if s == OK {
                         let (g, values) = f.get_vrs(&outputs);
                         prop_assert_eq!(g, OK);
-                        prop_assert!(values.iter().all(|v| v.is_finite()), "fmi2OK step with non-finite outputs: {:?}", values);
+                        prop_assert!(
+                            values.iter().all(|v| v.is_finite()),
+                            "fmi2OK step with non-finite outputs: {:?}",
+                            values
+                        );
                     }
                     s
                 }
@@ -183,7 +187,8 @@ fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
         let mut seed = [0u8; 32];
         seed[..8].copy_from_slice(&round.to_le_bytes());
         let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &seed);
-        let mut runner = TestRunner::new_with_rng(Config { cases, failure_persistence: None, ..Config::default() }, rng);
+        let mut runner =
+            TestRunner::new_with_rng(Config { cases, failure_persistence: None, ..Config::default() }, rng);
         let counter = std::cell::Cell::new(0u64);
         let made = std::cell::Cell::new(0u64);
         runner
@@ -247,7 +252,8 @@ fn the_corpus_replays_cleanly() {
     assert!(files.len() >= 5, "the corpus should hold at least five sequences");
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
-        let calls: Vec<Call> = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')).filter_map(parse).collect();
+        let calls: Vec<Call> =
+            text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')).filter_map(parse).collect();
         execute(&calls).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
     }
 }

@@ -117,7 +117,14 @@ fn tangent_stiffness_equals_central_differences_at_random_states() {
 
 #[test]
 fn static_equilibrium_converges_from_zero_everywhere() {
-    let loads = [(0.0, 200.0, 40.0), (0.0, 2000.0, 40.0), (0.0, 2000.0, 200.0), (0.0, 8000.0, 1000.0), (0.0, 2000.0, 1400.0), (0.0, 0.0, 0.0)];
+    let loads = [
+        (0.0, 200.0, 40.0),
+        (0.0, 2000.0, 40.0),
+        (0.0, 2000.0, 200.0),
+        (0.0, 8000.0, 1000.0),
+        (0.0, 2000.0, 1400.0),
+        (0.0, 0.0, 0.0),
+    ];
     let mut unloaded_row_seen = false;
     for n_b in 7..=20 {
         for p_n in [0.0, 5e-6, 10e-6, 20e-6, 40e-6] {
@@ -207,7 +214,10 @@ fn adaptive_error_falls_with_tolerance_in_both_regimes() {
                 let (q, work) = run(settings);
                 let err = (q - reference).amax() / scale;
                 assert!(err < last, "{method}, σ = {sigma}: tolerance {tol} gave error {err:e}, not below {last:e}");
-                assert!(err < 100.0 * tol, "{method}, σ = {sigma}: tolerance {tol} gave error {err:e} ({work} evaluations)");
+                assert!(
+                    err < 100.0 * tol,
+                    "{method}, σ = {sigma}: tolerance {tol} gave error {err:e} ({work} evaluations)"
+                );
                 last = err;
             }
         }
@@ -223,12 +233,15 @@ fn stiffness_and_natural_frequency_rise_with_radial_load_and_balls_and_fall_with
         (b.tangent_stiffness(&q, 0.0)[(1, 1)], natural_frequencies(&b, &q).y)
     };
     let increasing = |v: &[(f64, f64)]| v.windows(2).all(|w| w[1].0 > w[0].0 && w[1].1 > w[0].1);
-    let by_load: Vec<_> = [250.0, 500.0, 1000.0, 2000.0, 4000.0].iter().map(|&fy| f_n_y(BearingParams::default(), fy)).collect();
+    let by_load: Vec<_> =
+        [250.0, 500.0, 1000.0, 2000.0, 4000.0].iter().map(|&fy| f_n_y(BearingParams::default(), fy)).collect();
     assert!(increasing(&by_load), "k_y against F_y: {by_load:?}");
     let by_balls: Vec<_> = (7..=20).map(|n_b| f_n_y(BearingParams { n_b, ..Default::default() }, 2000.0)).collect();
     assert!(increasing(&by_balls), "k_y against N_b: {by_balls:?}");
-    let mut by_clearance: Vec<_> =
-        [0.0, 5e-6, 10e-6, 20e-6, 40e-6].iter().map(|&p_n| f_n_y(BearingParams { p_n, ..Default::default() }, 2000.0)).collect();
+    let mut by_clearance: Vec<_> = [0.0, 5e-6, 10e-6, 20e-6, 40e-6]
+        .iter()
+        .map(|&p_n| f_n_y(BearingParams { p_n, ..Default::default() }, 2000.0))
+        .collect();
     by_clearance.reverse();
     assert!(increasing(&by_clearance), "k_y against P_n (reversed): {by_clearance:?}");
 }
@@ -237,7 +250,13 @@ fn stiffness_and_natural_frequency_rise_with_radial_load_and_balls_and_fall_with
 fn energy_is_conserved_without_damping() {
     let params = BearingParams { sigma: 0.0, ..Default::default() };
     let u = load(0.0, 2000.0, 40.0);
-    let mut sim = Simulation::at_equilibrium(params, load(0.0, 1500.0, 100.0), SolverSettings::Adaptive { tolerance: 1e-10, max_step: 1e-5 }, 0.0).unwrap();
+    let mut sim = Simulation::at_equilibrium(
+        params,
+        load(0.0, 1500.0, 100.0),
+        SolverSettings::Adaptive { tolerance: 1e-10, max_step: 1e-5 },
+        0.0,
+    )
+    .unwrap();
     sim.set_inputs(u, Inputs::default());
     let b = sim.bearing().clone();
     let e0 = b.mechanical_energy(sim.state(), &u);

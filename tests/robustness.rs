@@ -70,55 +70,107 @@ fn calls() -> Vec<(&'static str, Call, &'static [Phase], fmi2Status)> {
         ("fmi2Terminate", |f| unsafe { (f.api.fmi2Terminate)(f.c) }, &[StepComplete, StepFailed], OK),
         ("fmi2Reset", |f| f.reset(), ALL, OK),
         ("fmi2GetReal", |f| f.get(&["F_x"]).0, GET, OK),
-        ("fmi2GetInteger", |f| {
-            let mut n = 0;
-            unsafe { (f.api.fmi2GetInteger)(f.c, &vr("N_b"), 1, &mut n) }
-        }, GET, OK),
+        (
+            "fmi2GetInteger",
+            |f| {
+                let mut n = 0;
+                unsafe { (f.api.fmi2GetInteger)(f.c, &vr("N_b"), 1, &mut n) }
+            },
+            GET,
+            OK,
+        ),
         ("fmi2GetBoolean", |f| unsafe { (f.api.fmi2GetBoolean)(f.c, null(), 0, null_mut()) }, GET, OK),
         ("fmi2GetString", |f| unsafe { (f.api.fmi2GetString)(f.c, null(), 0, null_mut()) }, GET, OK),
         ("fmi2SetReal", |f| f.set(&[("F_y", 100.0)]), SET, OK),
         ("fmi2SetInteger", |f| unsafe { (f.api.fmi2SetInteger)(f.c, null(), 0, null()) }, SET, OK),
         ("fmi2SetBoolean", |f| unsafe { (f.api.fmi2SetBoolean)(f.c, null(), 0, null()) }, SET, OK),
         ("fmi2SetString", |f| unsafe { (f.api.fmi2SetString)(f.c, null(), 0, null()) }, SET, OK),
-        ("fmi2GetFMUstate+Free", |f| {
-            let (s, mut state) = f.get_state();
-            if s != OK {
-                return s;
-            }
-            unsafe { (f.api.fmi2FreeFMUstate)(f.c, &mut state) }
-        }, ALL, OK),
-        ("fmi2SetRealInputDerivatives", |f| unsafe {
-            (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &1, &10.0)
-        }, SET, OK),
-        ("fmi2GetRealOutputDerivatives", |f| {
-            let mut d = 0.0;
-            unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_y"), 1, &1, &mut d) }
-        }, OUT_DER, OK),
-        ("fmi2DoStep", |f| {
-            let (_, t) = { let mut t = 0.0; let s = unsafe { (f.api.fmi2GetRealStatus)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) }; (s, t) };
-            f.step(t, 1e-3)
-        }, &[StepComplete], OK),
+        (
+            "fmi2GetFMUstate+Free",
+            |f| {
+                let (s, mut state) = f.get_state();
+                if s != OK {
+                    return s;
+                }
+                unsafe { (f.api.fmi2FreeFMUstate)(f.c, &mut state) }
+            },
+            ALL,
+            OK,
+        ),
+        (
+            "fmi2SetRealInputDerivatives",
+            |f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &1, &10.0) },
+            SET,
+            OK,
+        ),
+        (
+            "fmi2GetRealOutputDerivatives",
+            |f| {
+                let mut d = 0.0;
+                unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_y"), 1, &1, &mut d) }
+            },
+            OUT_DER,
+            OK,
+        ),
+        (
+            "fmi2DoStep",
+            |f| {
+                let (_, t) = {
+                    let mut t = 0.0;
+                    let s = unsafe { (f.api.fmi2GetRealStatus)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) };
+                    (s, t)
+                };
+                f.step(t, 1e-3)
+            },
+            &[StepComplete],
+            OK,
+        ),
         ("fmi2CancelStep", |f| unsafe { (f.api.fmi2CancelStep)(f.c) }, &[], OK),
-        ("fmi2GetStatus", |f| {
-            let mut s = 0;
-            unsafe { (f.api.fmi2GetStatus)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut s) }
-        }, STATUS, OK),
-        ("fmi2GetRealStatus", |f| {
-            let mut t = 0.0;
-            unsafe { (f.api.fmi2GetRealStatus)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) }
-        }, STATUS, OK),
-        ("fmi2GetBooleanStatus", |f| {
-            let mut b = 0;
-            unsafe { (f.api.fmi2GetBooleanStatus)(f.c, fmi2StatusKind_fmi2Terminated, &mut b) }
-        }, STATUS, OK),
-        ("fmi2GetIntegerStatus", |f| {
-            let mut n = 0;
-            unsafe { (f.api.fmi2GetIntegerStatus)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut n) }
-        }, STATUS, DISCARD),
-        ("fmi2GetStringStatus", |f| {
-            let mut s: fmi2String = null();
-            unsafe { (f.api.fmi2GetStringStatus)(f.c, fmi2StatusKind_fmi2PendingStatus, &mut s) }
-        }, STATUS, DISCARD),
+        (
+            "fmi2GetStatus",
+            |f| {
+                let mut s = 0;
+                unsafe { (f.api.fmi2GetStatus)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut s) }
+            },
+            STATUS,
+            OK,
+        ),
+        (
+            "fmi2GetRealStatus",
+            |f| {
+                let mut t = 0.0;
+                unsafe { (f.api.fmi2GetRealStatus)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) }
+            },
+            STATUS,
+            OK,
+        ),
+        (
+            "fmi2GetBooleanStatus",
+            |f| {
+                let mut b = 0;
+                unsafe { (f.api.fmi2GetBooleanStatus)(f.c, fmi2StatusKind_fmi2Terminated, &mut b) }
+            },
+            STATUS,
+            OK,
+        ),
+        (
+            "fmi2GetIntegerStatus",
+            |f| {
+                let mut n = 0;
+                unsafe { (f.api.fmi2GetIntegerStatus)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut n) }
+            },
+            STATUS,
+            DISCARD,
+        ),
+        (
+            "fmi2GetStringStatus",
+            |f| {
+                let mut s: fmi2String = null();
+                unsafe { (f.api.fmi2GetStringStatus)(f.c, fmi2StatusKind_fmi2PendingStatus, &mut s) }
+            },
+            STATUS,
+            DISCARD,
+        ),
     ]
 }
 
@@ -178,15 +230,33 @@ fn null_pointers_are_refused_with_a_message() {
         ("GetBoolean value", Box::new(move || unsafe { (api.fmi2GetBoolean)(c, &vr0, 1, null_mut()) })),
         ("SetString value", Box::new(move || unsafe { (api.fmi2SetString)(c, &vr0, 1, null()) })),
         ("SetDebugLogging categories", Box::new(move || unsafe { (api.fmi2SetDebugLogging)(c, 1, 2, null()) })),
-        ("SetRealInputDerivatives order", Box::new(move || unsafe { (api.fmi2SetRealInputDerivatives)(c, &vr0, 1, null(), &1.0) })),
-        ("GetRealOutputDerivatives value", Box::new(move || unsafe { (api.fmi2GetRealOutputDerivatives)(c, &vr0, 1, &1, null_mut()) })),
+        (
+            "SetRealInputDerivatives order",
+            Box::new(move || unsafe { (api.fmi2SetRealInputDerivatives)(c, &vr0, 1, null(), &1.0) }),
+        ),
+        (
+            "GetRealOutputDerivatives value",
+            Box::new(move || unsafe { (api.fmi2GetRealOutputDerivatives)(c, &vr0, 1, &1, null_mut()) }),
+        ),
         ("GetFMUstate", Box::new(move || unsafe { (api.fmi2GetFMUstate)(c, null_mut()) })),
         ("SetFMUstate", Box::new(move || unsafe { (api.fmi2SetFMUstate)(c, null_mut()) })),
         ("FreeFMUstate", Box::new(move || unsafe { (api.fmi2FreeFMUstate)(c, null_mut()) })),
-        ("SerializedFMUstateSize", Box::new(move || unsafe { (api.fmi2SerializedFMUstateSize)(c, null_mut(), &mut 0usize) })),
-        ("DeSerializeFMUstate bytes", Box::new(move || unsafe { (api.fmi2DeSerializeFMUstate)(c, null(), 10, &mut null_mut()) })),
-        ("GetStatus value", Box::new(move || unsafe { (api.fmi2GetStatus)(c, fmi2StatusKind_fmi2DoStepStatus, null_mut()) })),
-        ("GetRealStatus value", Box::new(move || unsafe { (api.fmi2GetRealStatus)(c, fmi2StatusKind_fmi2LastSuccessfulTime, null_mut()) })),
+        (
+            "SerializedFMUstateSize",
+            Box::new(move || unsafe { (api.fmi2SerializedFMUstateSize)(c, null_mut(), &mut 0usize) }),
+        ),
+        (
+            "DeSerializeFMUstate bytes",
+            Box::new(move || unsafe { (api.fmi2DeSerializeFMUstate)(c, null(), 10, &mut null_mut()) }),
+        ),
+        (
+            "GetStatus value",
+            Box::new(move || unsafe { (api.fmi2GetStatus)(c, fmi2StatusKind_fmi2DoStepStatus, null_mut()) }),
+        ),
+        (
+            "GetRealStatus value",
+            Box::new(move || unsafe { (api.fmi2GetRealStatus)(c, fmi2StatusKind_fmi2LastSuccessfulTime, null_mut()) }),
+        ),
         ("GetStatus kind 99", Box::new(move || unsafe { (api.fmi2GetStatus)(c, 99, &mut 0) })),
     ];
     for (what, call) in checks {
@@ -213,13 +283,45 @@ fn instantiate_refuses_what_it_cannot_run() {
     let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
     let guid = guid();
     unsafe {
-        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, wrong.as_ptr(), null(), &functions, 0, 0).is_null());
-        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, null(), null(), &functions, 0, 0).is_null());
-        assert!((api.fmi2Instantiate)(null(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &functions, 0, 0).is_null());
-        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2ModelExchange, guid.as_ptr(), null(), &functions, 0, 0).is_null());
-        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), null(), 0, 0).is_null());
+        assert!((api.fmi2Instantiate)(
+            name.as_ptr(),
+            fmi2Type_fmi2CoSimulation,
+            wrong.as_ptr(),
+            null(),
+            &functions,
+            0,
+            0
+        )
+        .is_null());
+        assert!(
+            (api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, null(), null(), &functions, 0, 0).is_null()
+        );
+        assert!(
+            (api.fmi2Instantiate)(null(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &functions, 0, 0).is_null()
+        );
+        assert!((api.fmi2Instantiate)(
+            name.as_ptr(),
+            fmi2Type_fmi2ModelExchange,
+            guid.as_ptr(),
+            null(),
+            &functions,
+            0,
+            0
+        )
+        .is_null());
+        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), null(), 0, 0)
+            .is_null());
         let no_logger = fmi2CallbackFunctions { logger: None, ..functions };
-        assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &no_logger, 0, 0).is_null());
+        assert!((api.fmi2Instantiate)(
+            name.as_ptr(),
+            fmi2Type_fmi2CoSimulation,
+            guid.as_ptr(),
+            null(),
+            &no_logger,
+            0,
+            0
+        )
+        .is_null());
     }
     let messages = log.messages.lock().unwrap();
     assert_eq!(messages.len(), 4, "each refusal with a logger is explained: {messages:?}");
@@ -238,15 +340,30 @@ fn bad_value_references_and_causalities_are_refused() {
         ("set an output", Box::new(|f| f.set(&[("delta_x", 0.0)]))),
         ("set a fixed parameter after initialization", Box::new(|f| f.set(&[("sigma", 0.001)]))),
         ("set an Integer parameter after initialization", Box::new(|f| f.set(&[("N_b", 12.0)]))),
-        ("input derivative of a parameter", Box::new(|f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("sigma"), 1, &1, &1.0) })),
-        ("input derivative of order 2", Box::new(|f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &2, &1.0) })),
-        ("output derivative of order 2", Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_x"), 1, &2, &mut 0.0) })),
-        ("output derivative of an input", Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("F_x"), 1, &1, &mut 0.0) })),
-        ("unknown log category", Box::new(|f| {
-            let c = CString::new("logNonsense").unwrap();
-            let p = c.as_ptr();
-            unsafe { (f.api.fmi2SetDebugLogging)(f.c, 1, 1, &p) }
-        })),
+        (
+            "input derivative of a parameter",
+            Box::new(|f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("sigma"), 1, &1, &1.0) }),
+        ),
+        (
+            "input derivative of order 2",
+            Box::new(|f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &2, &1.0) }),
+        ),
+        (
+            "output derivative of order 2",
+            Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_x"), 1, &2, &mut 0.0) }),
+        ),
+        (
+            "output derivative of an input",
+            Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("F_x"), 1, &1, &mut 0.0) }),
+        ),
+        (
+            "unknown log category",
+            Box::new(|f| {
+                let c = CString::new("logNonsense").unwrap();
+                let p = c.as_ptr();
+                unsafe { (f.api.fmi2SetDebugLogging)(f.c, 1, 1, &p) }
+            }),
+        ),
     ];
     for (what, call) in cases {
         assert_eq!(fmu.reset(), OK);
@@ -289,7 +406,9 @@ fn non_finite_and_absurd_values_are_refused_naming_the_variable_and_range() {
 
 #[test]
 fn communication_steps_must_be_positive_finite_and_contiguous() {
-    for (tc, h) in [(0.0, 0.0), (0.0, -1e-3), (0.0, f64::NAN), (0.0, f64::INFINITY), (f64::NAN, 1e-3), (0.5, 1e-3), (-1e-3, 1e-3)] {
+    for (tc, h) in
+        [(0.0, 0.0), (0.0, -1e-3), (0.0, f64::NAN), (0.0, f64::INFINITY), (f64::NAN, 1e-3), (0.5, 1e-3), (-1e-3, 1e-3)]
+    {
         let fmu = in_phase(StepComplete);
         let (_, before) = fmu.get(&["delta_y", "theta_s"]);
         assert_eq!(fmu.step(tc + 1e-3, h), ERROR, "tc = {tc}, h = {h}");
@@ -399,7 +518,10 @@ fn fmu_state_round_trips_continue_bit_identically_and_bad_blobs_are_refused() {
 fn scenario(name: &str, seed: u64) -> Vec<u64> {
     let fmu = Fmu::new(name);
     let fy = 1000.0 + 100.0 * seed as f64;
-    assert_eq!(fmu.set(&[("sigma", 2.5e-5), ("e", 0.02), ("P_irw", 1e-6), ("N_irw", 7.0), ("F_y", fy), ("omega_s", 50.0)]), OK);
+    assert_eq!(
+        fmu.set(&[("sigma", 2.5e-5), ("e", 0.02), ("P_irw", 1e-6), ("N_irw", 7.0), ("F_y", fy), ("omega_s", 50.0)]),
+        OK
+    );
     fmu.initialize();
     let outputs = real_outputs();
     let mut bits = Vec::new();
@@ -425,7 +547,10 @@ fn interleaved_instances_do_not_disturb_each_other() {
     let a = Fmu::new("a");
     let b = Fmu::new("b");
     for (f, fy) in [(&a, 1300.0), (&b, 5000.0)] {
-        assert_eq!(f.set(&[("sigma", 2.5e-5), ("e", 0.02), ("P_irw", 1e-6), ("N_irw", 7.0), ("F_y", fy), ("omega_s", 50.0)]), OK);
+        assert_eq!(
+            f.set(&[("sigma", 2.5e-5), ("e", 0.02), ("P_irw", 1e-6), ("N_irw", 7.0), ("F_y", fy), ("omega_s", 50.0)]),
+            OK
+        );
         f.initialize();
     }
     let outputs = real_outputs();
@@ -459,7 +584,12 @@ fn output_derivatives_match_the_trajectory() {
     let derivative = |f: &Fmu| {
         let mut d = vec![0.0; vrs.len()];
         let orders = vec![1; vrs.len()];
-        assert_eq!(unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, vrs.as_ptr(), vrs.len(), orders.as_ptr(), d.as_mut_ptr()) }, OK);
+        assert_eq!(
+            unsafe {
+                (f.api.fmi2GetRealOutputDerivatives)(f.c, vrs.as_ptr(), vrs.len(), orders.as_ptr(), d.as_mut_ptr())
+            },
+            OK
+        );
         d
     };
     let d0 = derivative(&fmu);
@@ -503,7 +633,9 @@ fn the_experiment_tolerance_drives_the_integrator() {
 #[test]
 fn setup_experiment_adjusts_an_unusable_tolerance_and_refuses_garbage() {
     let warn = fmi_sys::fmi2::fmi2Status_fmi2Warning;
-    for (tolerance, expected) in [(0.0, warn), (-1.0, warn), (1.0, warn), (1e-20, warn), (f64::INFINITY, warn), (1e-6, OK), (f64::NAN, ERROR)] {
+    for (tolerance, expected) in
+        [(0.0, warn), (-1.0, warn), (1.0, warn), (1e-20, warn), (f64::INFINITY, warn), (1e-6, OK), (f64::NAN, ERROR)]
+    {
         let fmu = Fmu::new("tolerance");
         let s = unsafe { (fmu.api.fmi2SetupExperiment)(fmu.c, 1, tolerance, 0.0, 0, 0.0) };
         assert_eq!(s, expected, "tolerance {tolerance}");
@@ -518,6 +650,10 @@ fn setup_experiment_adjusts_an_unusable_tolerance_and_refuses_garbage() {
     }
     for (start, stop) in [(f64::NAN, 1.0), (1.0, 0.5), (0.0, f64::INFINITY)] {
         let fmu = Fmu::new("times");
-        assert_eq!(unsafe { (fmu.api.fmi2SetupExperiment)(fmu.c, 0, 0.0, start, 1, stop) }, ERROR, "start {start}, stop {stop}");
+        assert_eq!(
+            unsafe { (fmu.api.fmi2SetupExperiment)(fmu.c, 0, 0.0, start, 1, stop) },
+            ERROR,
+            "start {start}, stop {stop}"
+        );
     }
 }

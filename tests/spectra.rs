@@ -15,7 +15,8 @@ const DT: f64 = 1e-3;
 /// Amplitude spectra of a_x, a_y, a_z over the last 4 s (Hann window), and the bin width (Hz).
 fn spectra(params: BearingParams) -> ([Vec<f64>; 3], f64) {
     let f = Vector3::new(0.0, 8000.0, 1000.0);
-    let mut sim = Simulation::at_equilibrium(params, Inputs { force: f, omega_s: 0.0 }, SolverSettings::default(), 0.0).unwrap();
+    let mut sim =
+        Simulation::at_equilibrium(params, Inputs { force: f, omega_s: 0.0 }, SolverSettings::default(), 0.0).unwrap();
     sim.set_inputs(Inputs { force: f, omega_s: OMEGA_S }, Inputs::default());
     let mut series: [Vec<f64>; 3] = Default::default();
     for i in 0..5000 {
@@ -33,7 +34,8 @@ fn spectra(params: BearingParams) -> ([Vec<f64>; 3], f64) {
         let mean = s.iter().sum::<f64>() / n as f64;
         // Hann window: the lines stand clear of the leakage of their neighbours.
         let hann = |i: usize| 0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos();
-        let mut buf: Vec<Complex<f64>> = s.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
+        let mut buf: Vec<Complex<f64>> =
+            s.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
         fft.process(&mut buf);
         buf[..n / 2].iter().map(|c| c.norm()).collect::<Vec<f64>>()
     });
@@ -74,7 +76,13 @@ fn ball_passage_line_for_11_to_14_balls() {
         let hz = cage(n_b) * n_b as f64 / (2.0 * PI);
         assert!((hz - paper_hz).abs() < 0.1, "N_b = {n_b}: {hz} Hz against the paper's {paper_hz}");
         let (s, df) = spectra(params(n_b));
-        assert_lines(&format!("N_b = {n_b}"), &s, df, &[0, 1, 2], &[("ball passage", hz), ("shaft rotation", OMEGA_S / (2.0 * PI))]);
+        assert_lines(
+            &format!("N_b = {n_b}"),
+            &s,
+            df,
+            &[0, 1, 2],
+            &[("ball passage", hz), ("shaft rotation", OMEGA_S / (2.0 * PI))],
+        );
     }
 }
 
@@ -110,7 +118,13 @@ fn waviness_with_as_many_or_twice_as_many_lobes_as_balls() {
     assert!((hz - 105.3).abs() < 0.05);
     assert_lines("N_irw = 22", &s, df, &[1], &[("(ω_s − ω_c)·N_irw", hz)]);
     assert_lines("N_irw = 22", &s, df, &[2], &[("(ω_s − ω_c)·N_irw", hz)]);
-    assert_lines("N_irw = 22", &s, df, &[0], &[("sideband −ω_s", hz - OMEGA_S / (2.0 * PI)), ("sideband +ω_s", hz + OMEGA_S / (2.0 * PI))]);
+    assert_lines(
+        "N_irw = 22",
+        &s,
+        df,
+        &[0],
+        &[("sideband −ω_s", hz - OMEGA_S / (2.0 * PI)), ("sideband +ω_s", hz + OMEGA_S / (2.0 * PI))],
+    );
 }
 
 #[test]

@@ -15,7 +15,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use sabb::fmi::instance::{Instance, Status};
-use sabb::fmi::variables::{Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, GUID, MODEL_DESCRIPTION, VARIABLES, VARIABLES_HTML};
+use sabb::fmi::variables::{
+    Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, GUID, MODEL_DESCRIPTION, VARIABLES, VARIABLES_HTML,
+};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, ZipWriter};
 

@@ -245,7 +245,8 @@ impl Bearing {
         let pairs = (0..n_b)
             .map(|j| {
                 let rows = [offset(2 * j), offset(2 * j + 1)];
-                let lanes = |f: fn(&((f64, f64), (f64, f64), (f64, f64))) -> f64| f64x2::new([f(&rows[0]), f(&rows[1])]);
+                let lanes =
+                    |f: fn(&((f64, f64), (f64, f64), (f64, f64))) -> f64| f64x2::new([f(&rows[0]), f(&rows[1])]);
                 BallPair {
                     sin_phi: lanes(|o| o.0 .0),
                     cos_phi: lanes(|o| o.0 .1),
@@ -324,7 +325,12 @@ impl Bearing {
     }
 
     #[inline(always)]
-    fn contact_functions_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, angles: &Angles, out: &mut [f64]) {
+    fn contact_functions_with<const INNER: bool, const OUTER: bool>(
+        &self,
+        q: &Vector3<f64>,
+        angles: &Angles,
+        out: &mut [f64],
+    ) {
         for (slots, o) in out.chunks_exact_mut(2).zip(&self.pairs) {
             slots.copy_from_slice(&self.approach::<INNER, OUTER>(o, angles, q).excess.to_array());
         }
@@ -403,7 +409,12 @@ impl Bearing {
     /// loop, are packed two-lane instructions; a pair with no loaded ball costs only its
     /// contact test.
     #[inline(always)]
-    fn sweep_with<const INNER: bool, const OUTER: bool>(&self, q: &Vector3<f64>, ph: &Angles, mut visit: impl VisitBall) {
+    fn sweep_with<const INNER: bool, const OUTER: bool>(
+        &self,
+        q: &Vector3<f64>,
+        ph: &Angles,
+        mut visit: impl VisitBall,
+    ) {
         let p = &self.params;
         for (j, o) in self.pairs.iter().enumerate() {
             let b = self.approach::<INNER, OUTER>(o, ph, q);
@@ -485,16 +496,16 @@ impl Bearing {
     }
 
     /// F_b and the diagonal of the tangent stiffness ∂F_b/∂q: what the equations of motion need.
-    pub fn restoring_force_and_tangent_diagonal(
-        &self,
-        q: &Vector3<f64>,
-        theta_s: f64,
-    ) -> (Vector3<f64>, Vector3<f64>) {
+    pub fn restoring_force_and_tangent_diagonal(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Vector3<f64>) {
         self.restoring_force_and_tangent_diagonal_at(q, &self.angles(theta_s))
     }
 
     /// [`Bearing::restoring_force_and_tangent_diagonal`] with the angles already taken.
-    pub fn restoring_force_and_tangent_diagonal_at(&self, q: &Vector3<f64>, angles: &Angles) -> (Vector3<f64>, Vector3<f64>) {
+    pub fn restoring_force_and_tangent_diagonal_at(
+        &self,
+        q: &Vector3<f64>,
+        angles: &Angles,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let mut f = Lanes3::default();
         let mut diag = Lanes3::default();
         self.for_each_loaded_ball(q, angles, |b: &BallState| {
@@ -748,7 +759,8 @@ mod tests {
                 let psi = p.psi_0
                     + std::f64::consts::PI * (2 * j + i - 1) as f64 / p.n_b as f64
                     + omega_ratio * (theta_s - p.theta0_s);
-                let a0 = a - p.p_n / 2.0
+                let a0 = a
+                    - p.p_n / 2.0
                     - p.p_irw * (p.n_irw as f64 * (psi - theta_s) + p.theta0_irw).sin()
                     - p.p_orw * (p.n_orw as f64 * psi + p.theta0_orw).sin();
                 let dr = a0 * p.alpha_0.cos() + q.x * psi.sin() + q.y * psi.cos();
@@ -765,7 +777,11 @@ mod tests {
     #[test]
     fn paired_ball_loop_equals_the_printed_law_ball_by_ball() {
         // Odd and even N_b, both wavinesses, and loads that leave some pairs half loaded.
-        for (n_b, q) in [(7, Vector3::new(4e-6, 15e-6, 3e-6)), (11, Vector3::new(-2e-6, 6e-6, -8e-6)), (16, Vector3::new(9e-6, -3e-6, 1e-6))] {
+        for (n_b, q) in [
+            (7, Vector3::new(4e-6, 15e-6, 3e-6)),
+            (11, Vector3::new(-2e-6, 6e-6, -8e-6)),
+            (16, Vector3::new(9e-6, -3e-6, 1e-6)),
+        ] {
             let p = BearingParams {
                 n_b,
                 p_n: 2e-6,
@@ -794,7 +810,15 @@ mod tests {
     #[test]
     fn angles_by_packed_sin_cos_and_complex_powers_match_libm() {
         for (n_irw, n_orw) in [(1, 0), (7, 3), (1000, 999)] {
-            let p = BearingParams { p_irw: 1e-6, n_irw, theta0_irw: 0.7, p_orw: 1e-6, n_orw, theta0_orw: -2.0, ..Default::default() };
+            let p = BearingParams {
+                p_irw: 1e-6,
+                n_irw,
+                theta0_irw: 0.7,
+                p_orw: 1e-6,
+                n_orw,
+                theta0_orw: -2.0,
+                ..Default::default()
+            };
             let b = Bearing::new(p.clone());
             for theta in [0.3, -47.0, 400.0, 3e7] {
                 let a = b.angles(theta);

@@ -75,10 +75,7 @@ impl InputRamp {
     #[inline]
     pub fn at(&self, t: f64) -> Inputs {
         let dt = t - self.t0;
-        Inputs {
-            force: self.value.force + self.rate.force * dt,
-            omega_s: self.value.omega_s + self.rate.omega_s * dt,
-        }
+        Inputs { force: self.value.force + self.rate.force * dt, omega_s: self.value.omega_s + self.rate.omega_s * dt }
     }
 }
 
@@ -230,9 +227,8 @@ impl Bearing {
             DampingLaw::Tangent => {
                 let f_u = self.unbalance_force(&q, u.omega_s);
                 let external = Vector3::new(f_u * c, -f_u * s, 0.0);
-                let by_angle = (external - contact.force_by_angle
-                    - p.sigma * contact.diagonal_by_angle.component_mul(&v))
-                    * inv_m;
+                let by_angle =
+                    (external - contact.force_by_angle - p.sigma * contact.diagonal_by_angle.component_mul(&v)) * inv_m;
                 j.fixed_view_mut::<3, 1>(3, 6).copy_from(&by_angle);
             }
             DampingLaw::Secant => {

@@ -135,12 +135,7 @@ impl fmt::Display for BearingError {
 impl std::error::Error for BearingError {}
 
 /// `Ok` when `ok` holds, else the error that names the field.
-pub(crate) fn check(
-    ok: bool,
-    name: &'static str,
-    value: f64,
-    allowed: &'static str,
-) -> Result<(), BearingError> {
+pub(crate) fn check(ok: bool, name: &'static str, value: f64, allowed: &'static str) -> Result<(), BearingError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
@@ -189,12 +184,9 @@ impl BearingParams {
         )?;
         check(p.n_irw <= MAX_LOBES, "N_irw", p.n_irw as f64, "an integer in [0, 1000]")?;
         check(p.n_orw <= MAX_LOBES, "N_orw", p.n_orw as f64, "an integer in [0, 1000]")?;
-        for (name, value) in [
-            ("theta0_irw", p.theta0_irw),
-            ("theta0_orw", p.theta0_orw),
-            ("psi_0", p.psi_0),
-            ("theta0_s", p.theta0_s),
-        ] {
+        for (name, value) in
+            [("theta0_irw", p.theta0_irw), ("theta0_orw", p.theta0_orw), ("psi_0", p.psi_0), ("theta0_s", p.theta0_s)]
+        {
             check((-1e6..=1e6).contains(&value), name, value, "in [-1e6, 1e6] rad")?;
         }
         Ok(())

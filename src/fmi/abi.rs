@@ -13,7 +13,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use super::instance::{Instance, Logger, Status, StatusKind, mask};
+use super::instance::{mask, Instance, Logger, Status, StatusKind};
 use super::state::FmuState;
 use super::variables::GUID;
 
@@ -368,7 +368,9 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
             }
             let existing = *FMUstate;
             if !existing.is_null() && owned(k, existing).is_none() {
-                return k.instance.fail("fmi2GetFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
+                return k
+                    .instance
+                    .fail("fmi2GetFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
             }
             let state = match k.instance.get_fmu_state() {
                 Ok(state) => state,
@@ -418,7 +420,11 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
     unsafe {
         with(c, "fmi2SerializedFMUstateSize", |k| {
             let Some(p) = owned(k, FMUstate) else {
@@ -482,7 +488,9 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
             }
             let existing = *FMUstate;
             if !existing.is_null() && owned(k, existing).is_none() {
-                return k.instance.fail("fmi2DeSerializeFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
+                return k
+                    .instance
+                    .fail("fmi2DeSerializeFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
             }
             let Some(bytes) = slice(serializedState as *const u8, size) else {
                 return null_argument(&mut k.instance, "fmi2DeSerializeFMUstate", "serializedState", size);
@@ -550,7 +558,8 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 ) -> fmi2Status {
     unsafe {
         with(c, "fmi2GetRealOutputDerivatives", |k| {
-            let (Some(vrs), Some(orders), Some(values)) = (slice(vr, nvr), slice(order, nvr), slice_mut(value, nvr)) else {
+            let (Some(vrs), Some(orders), Some(values)) = (slice(vr, nvr), slice(order, nvr), slice_mut(value, nvr))
+            else {
                 return null_argument(&mut k.instance, "fmi2GetRealOutputDerivatives", "vr, order or value", nvr);
             };
             k.instance.get_real_output_derivatives(vrs, orders, values)

@@ -52,7 +52,8 @@ pub mod mask {
     pub const EXIT_INITIALIZATION_MODE: u32 = InitializationMode.bit();
     pub const TERMINATE: u32 = StepComplete.bit() | StepFailed.bit();
     pub const RESET: u32 = ANY_BUT_FATAL;
-    pub const GET: u32 = InitializationMode.bit() | StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
+    pub const GET: u32 =
+        InitializationMode.bit() | StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
     pub const SET_REAL: u32 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
     pub const SET_OTHER: u32 = SET_REAL;
     pub const FMU_STATE: u32 = ANY_BUT_FATAL;
@@ -122,10 +123,9 @@ impl Config {
     fn solver_settings(&self) -> SolverSettings {
         match self.solver_kind {
             1 => SolverSettings::FixedRk4 { step: self.rk4_step },
-            2 => SolverSettings::Bdf {
-                tolerance: self.tolerance.unwrap_or(DEFAULT_TOLERANCE),
-                max_step: self.max_step,
-            },
+            2 => {
+                SolverSettings::Bdf { tolerance: self.tolerance.unwrap_or(DEFAULT_TOLERANCE), max_step: self.max_step }
+            }
             _ => SolverSettings::Adaptive {
                 tolerance: self.tolerance.unwrap_or(DEFAULT_TOLERANCE),
                 max_step: self.max_step,
@@ -393,7 +393,13 @@ impl Instance {
                 let q = sim.state();
                 let message = format!(
                     "static equilibrium: delta = ({:e}, {:e}, {:e}) m for F = ({}, {}, {}) N, omega_s = {} rad/s",
-                    q[0], q[1], q[2], self.inputs.force.x, self.inputs.force.y, self.inputs.force.z, self.inputs.omega_s
+                    q[0],
+                    q[1],
+                    q[2],
+                    self.inputs.force.x,
+                    self.inputs.force.y,
+                    self.inputs.force.z,
+                    self.inputs.omega_s
                 );
                 self.sim = Some(sim);
                 self.stale = false;
@@ -417,10 +423,7 @@ impl Instance {
     fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
         let v = lookup(vr).ok_or_else(|| refuse(format!("unknown value reference {vr}")))?;
         if v.kind != kind {
-            return Err(refuse(format!(
-                "value reference {vr} ({}) is of type {:?}, not {kind:?}",
-                v.name, v.kind
-            )));
+            return Err(refuse(format!("value reference {vr} ({}) is of type {:?}, not {kind:?}", v.name, v.kind)));
         }
         Ok(v)
     }
@@ -585,7 +588,9 @@ impl Instance {
     fn check_settable(&self, v: &VariableInfo, value: f64) -> Result<(), Refusal> {
         match v.causality {
             Causality::Output => return Err(refuse(format!("{} is an output and cannot be set", v.name))),
-            Causality::Parameter if self.phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) == 0 => {
+            Causality::Parameter
+                if self.phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) == 0 =>
+            {
                 return Err(refuse(format!(
                     "{} is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
                     v.name
@@ -658,7 +663,9 @@ impl Instance {
                         vr::N_B => config.params.n_b = n as usize,
                         vr::N_IRW => config.params.n_irw = n as usize,
                         vr::N_ORW => config.params.n_orw = n as usize,
-                        vr::DAMPING_LAW => config.params.damping_law = DampingLaw::from_code(n).unwrap_or(DampingLaw::Tangent),
+                        vr::DAMPING_LAW => {
+                            config.params.damping_law = DampingLaw::from_code(n).unwrap_or(DampingLaw::Tangent)
+                        }
                         vr::SOLVER => config.solver_kind = n,
                         _ => unreachable!("every settable Integer is listed"),
                     }
@@ -792,9 +799,7 @@ impl Instance {
                 return Err(refuse(format!("currentCommunicationPoint = {tc} is not allowed: it must be finite")));
             }
             if !(h.is_finite() && h > 0.0) {
-                return Err(refuse(format!(
-                    "communicationStepSize = {h} is not allowed: it must be finite and > 0"
-                )));
+                return Err(refuse(format!("communicationStepSize = {h} is not allowed: it must be finite and > 0")));
             }
             if (tc - t).abs() > TIME_EPSILON * t.abs().max(h) {
                 return Err(refuse(format!(
@@ -821,7 +826,9 @@ impl Instance {
                     let after = sim.inputs().value;
                     let e = sim.bearing().evaluate(sim.state(), &after);
                     let finite = sim.state().iter().all(|x| x.is_finite())
-                        && [e.restoring_force, e.acceleration, e.tangent_diagonal].iter().all(|v| v.iter().all(|x| x.is_finite()));
+                        && [e.restoring_force, e.acceleration, e.tangent_diagonal]
+                            .iter()
+                            .all(|v| v.iter().all(|x| x.is_finite()));
                     if finite {
                         s.inputs = after;
                         s.forget_outputs();
@@ -869,7 +876,10 @@ impl Instance {
                 value = s.last_step_status;
                 Ok(Status::Ok)
             }
-            _ => Err(Refusal { status: Status::Discard, message: format!("status kind {kind:?} has no fmi2Status value") }),
+            _ => Err(Refusal {
+                status: Status::Discard,
+                message: format!("status kind {kind:?} has no fmi2Status value"),
+            }),
         });
         (status, value)
     }
@@ -889,7 +899,9 @@ impl Instance {
     pub fn get_boolean_status(&mut self, kind: StatusKind) -> (Status, bool) {
         let status = self.call("fmi2GetBooleanStatus", mask::GET_STATUS, |_| match kind {
             StatusKind::Terminated => Ok(Status::Ok),
-            _ => Err(Refusal { status: Status::Discard, message: format!("status kind {kind:?} has no Boolean value") }),
+            _ => {
+                Err(Refusal { status: Status::Discard, message: format!("status kind {kind:?} has no Boolean value") })
+            }
         });
         (status, false)
     }

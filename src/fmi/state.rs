@@ -243,7 +243,12 @@ impl FmuState {
                         e.u8(b.jacobian_is_current as u8);
                     }
                 }
-                for v in [s.stats.accepted_steps, s.stats.rejected_steps, s.stats.rhs_evaluations, s.stats.jacobian_evaluations] {
+                for v in [
+                    s.stats.accepted_steps,
+                    s.stats.rejected_steps,
+                    s.stats.rhs_evaluations,
+                    s.stats.jacobian_evaluations,
+                ] {
                     e.u64(v);
                 }
             }
@@ -331,7 +336,8 @@ impl FmuState {
                             return Err("the serialized BDF order is out of range");
                         }
                         b.h = d.f64()?;
-                        b.equal_steps = usize::try_from(d.u64()?).map_err(|_| "the serialized BDF step count is out of range")?;
+                        b.equal_steps =
+                            usize::try_from(d.u64()?).map_err(|_| "the serialized BDF step count is out of range")?;
                         for m in 0..b.jacobian.ncols() {
                             let column = d.state()?;
                             b.jacobian.set_column(m, &column);

@@ -116,7 +116,11 @@ impl Bdf {
             let scale = self.atol + y.abs() * self.rtol;
             let d0 = Self::norm(y, &scale);
             let d1 = Self::norm(&f, &scale);
-            if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 }
+            if d0 < 1e-5 || d1 < 1e-5 {
+                1e-6
+            } else {
+                0.01 * d0 / d1
+            }
         };
         let h = h0.min(self.max_step).min(t_end - t).max(MIN_STEP);
         self.differences = [State::zeros(); ROWS];
@@ -284,13 +288,24 @@ impl Integrator for Bdf {
                     continue;
                 }
                 let scale = self.atol + y_new.abs() * self.rtol;
-                let error_m = if order > 1 { Self::norm(&(d[order] * error_constant(order - 1)), &scale) } else { f64::INFINITY };
-                let error_p = if order < MAX_ORDER { Self::norm(&(d[order + 2] * error_constant(order + 1)), &scale) } else { f64::INFINITY };
+                let error_m =
+                    if order > 1 { Self::norm(&(d[order] * error_constant(order - 1)), &scale) } else { f64::INFINITY };
+                let error_p = if order < MAX_ORDER {
+                    Self::norm(&(d[order + 2] * error_constant(order + 1)), &scale)
+                } else {
+                    f64::INFINITY
+                };
                 let norms = [error_m, error_norm, error_p];
                 let mut best = (1usize, 0.0f64);
                 for (i, &e) in norms.iter().enumerate() {
                     let exponent = -1.0 / (order as f64 + i as f64);
-                    let f = if e > 0.0 { e.powf(exponent) } else if e == 0.0 { f64::INFINITY } else { 0.0 };
+                    let f = if e > 0.0 {
+                        e.powf(exponent)
+                    } else if e == 0.0 {
+                        f64::INFINITY
+                    } else {
+                        0.0
+                    };
                     if f > best.1 {
                         best = (i, f);
                     }

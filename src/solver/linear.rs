@@ -77,7 +77,8 @@ impl ShiftedJacobian {
 }
 
 fn has_second_order_shape(j: &Jacobian) -> bool {
-    (0..3).all(|i| (0..7).all(|m| j[(i, m)] == if m == i + 3 { 1.0 } else { 0.0 })) && j.row(6).iter().all(|&x| x == 0.0)
+    (0..3).all(|i| (0..7).all(|m| j[(i, m)] == if m == i + 3 { 1.0 } else { 0.0 }))
+        && j.row(6).iter().all(|&x| x == 0.0)
 }
 
 #[cfg(test)]

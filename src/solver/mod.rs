@@ -15,8 +15,8 @@ pub use rosenbrock::Rosenbrock;
 use std::cell::{Cell, RefCell};
 use std::fmt;
 
-use crate::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
 use crate::bearing::contact::Angles;
+use crate::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
 use crate::bearing::{Bearing, InputRamp};
 
 /// y' = f(t, y) with its linearization.

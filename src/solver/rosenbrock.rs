@@ -51,13 +51,7 @@ pub struct Tableau<const S: usize> {
 /// A six-stage RODAS-type tableau from its free coefficients: a_ij for stages 2–5,
 /// c_ij for stages 2–6, α_2..α_4 and γ_1..γ_4. Stage 6 is stage 5 plus k_5 (stiff
 /// accuracy), both at t + h, and y_new is stage 6 plus k_6.
-const fn rodas_type(
-    gamma: f64,
-    a: [[f64; 4]; 4],
-    c: [[f64; 5]; 5],
-    alpha: [f64; 3],
-    gamma_i: [f64; 4],
-) -> Tableau<6> {
+const fn rodas_type(gamma: f64, a: [[f64; 4]; 4], c: [[f64; 5]; 5], alpha: [f64; 3], gamma_i: [f64; 4]) -> Tableau<6> {
     let mut aa = [[0.0; 6]; 6];
     let mut cc = [[0.0; 6]; 6];
     let mut i = 0;
@@ -172,7 +166,14 @@ pub struct Rosenbrock {
 impl Rosenbrock {
     /// Tolerance `rtol`, and absolute tolerance `rtol·nominal` per component.
     pub fn new(rtol: f64, nominal: State) -> Self {
-        Self { rtol, atol: nominal * rtol, max_step: f64::INFINITY, next_step: 0.0, accepted_step: 0.0, accepted_error: 0.0 }
+        Self {
+            rtol,
+            atol: nominal * rtol,
+            max_step: f64::INFINITY,
+            next_step: 0.0,
+            accepted_step: 0.0,
+            accepted_error: 0.0,
+        }
     }
 
     fn error_norm(&self, y: &State, y_new: &State, err: &State) -> f64 {
@@ -296,7 +297,8 @@ impl Integrator for Rosenbrock {
             if norm <= 1.0 {
                 let mut factor = classical;
                 if self.accepted_step > 0.0 {
-                    let predictive = SAFETY * (h / self.accepted_step)
+                    let predictive = SAFETY
+                        * (h / self.accepted_step)
                         * quartic_root(self.accepted_error / norm.max(1e-10) / norm.max(1e-10));
                     factor = factor.min(predictive);
                 }
@@ -342,7 +344,13 @@ mod tests {
 
     /// Error at t = 0.4 of `tableau` in fixed steps h on `problem`, component 0,
     /// against `exact`.
-    fn fixed_step_error<P: OdeProblem, const S: usize>(tableau: &Tableau<S>, problem: &P, y0: State, h: f64, exact: f64) -> f64 {
+    fn fixed_step_error<P: OdeProblem, const S: usize>(
+        tableau: &Tableau<S>,
+        problem: &P,
+        y0: State,
+        h: f64,
+        exact: f64,
+    ) -> f64 {
         let mut y = y0;
         let mut stats = Stats::default();
         let n = (0.4 / h).round() as usize;
@@ -402,7 +410,8 @@ mod tests {
         let p = ProtheroRobinson { lambda: -1e4 };
         let exact = 0.4f64.sin();
         let orders = |tableau: &Tableau<6>| {
-            let e: Vec<f64> = [0.1, 0.05, 0.025].iter().map(|&h| fixed_step_error(tableau, &p, State::zeros(), h, exact)).collect();
+            let e: Vec<f64> =
+                [0.1, 0.05, 0.025].iter().map(|&h| fixed_step_error(tableau, &p, State::zeros(), h, exact)).collect();
             (observed_order(e[0], e[1]), observed_order(e[1], e[2]), e[2])
         };
         let (p1, p2, e4p) = orders(&RODAS4P);

@@ -124,7 +124,13 @@ unsafe extern "C" fn record(
     message: fmi2String,
 ) {
     let log = unsafe { &*(environment as *const Log) };
-    let text = |p: fmi2String| if p.is_null() { String::from("<NULL>") } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
+    let text = |p: fmi2String| {
+        if p.is_null() {
+            String::from("<NULL>")
+        } else {
+            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+        }
+    };
     log.messages.lock().unwrap().push((status, text(category), text(message)));
 }
 
@@ -169,7 +175,15 @@ impl Fmu {
         let functions = callbacks(&log);
         let name = CString::new(name).unwrap();
         let c = unsafe {
-            (api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid().as_ptr(), std::ptr::null(), &functions, 0, 0)
+            (api.fmi2Instantiate)(
+                name.as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                guid().as_ptr(),
+                std::ptr::null(),
+                &functions,
+                0,
+                0,
+            )
         };
         assert!(!c.is_null(), "fmi2Instantiate returned NULL");
         Self { api, c, log }
@@ -250,13 +264,18 @@ impl Fmu {
         let mut size = 0usize;
         assert_eq!(unsafe { (self.api.fmi2SerializedFMUstateSize)(self.c, state, &mut size) }, OK);
         let mut bytes = vec![0u8; size];
-        assert_eq!(unsafe { (self.api.fmi2SerializeFMUstate)(self.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size) }, OK);
+        assert_eq!(
+            unsafe { (self.api.fmi2SerializeFMUstate)(self.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size) },
+            OK
+        );
         bytes
     }
 
     pub fn deserialize(&self, bytes: &[u8]) -> (fmi2Status, fmi2FMUstate) {
         let mut s: fmi2FMUstate = std::ptr::null_mut();
-        let status = unsafe { (self.api.fmi2DeSerializeFMUstate)(self.c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut s) };
+        let status = unsafe {
+            (self.api.fmi2DeSerializeFMUstate)(self.c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut s)
+        };
         (status, s)
     }
 
