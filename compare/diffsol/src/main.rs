@@ -173,7 +173,8 @@ fn main() {
         Case { name: "B3 σ=2.5e-5, smooth races", sigma: 2.5e-5, p_irw: 0.0, force: [0.0, 2000.0, 40.0] },
         Case { name: "B5 σ=0.0025, F=(0,8000,1000) N", sigma: 0.0025, p_irw: 0.0, force: [0.0, 8000.0, 1000.0] },
     ];
-    println!("## diffsol against this crate's integrators\n");
+    // Appended to BENCHMARKS.md right after its last table: a blank line ends that table.
+    println!("\n## diffsol against this crate's integrators\n");
     println!("`cargo run --release --manifest-path compare/diffsol/Cargo.toml` (scripts/bench.sh appends it here). The same equations, analytic Jacobian (diffsol gets J·v from it) and absolute tolerances; 1 s, ω_s = 50 rad/s, errors max|x − x_ref|/std(x_ref) over 0.5–1 s on the 1e-3 s grid, worst axis, against RODAS4P at tolerance 1e-10. diffsol's 'dense output' rows interpolate to the grid without stopping (an FMU cannot: its inputs may change at every communication point); its 'stops' rows stop there. Wall times are the best of 3 for this crate, one run for diffsol.\n");
     println!("| case | solver | tolerance | wall (ms) | steps | err q | err a |\n|---|---|---|---|---|---|---|");
     let adaptive = |tolerance| SolverSettings::Adaptive { tolerance, max_step: f64::INFINITY };
