@@ -150,6 +150,14 @@ fn fmt3(e: &[f64]) -> String {
     e.iter().map(|x| format!("{x:.1e}")).collect::<Vec<_>>().join(" / ")
 }
 
+/// The columns (b) and the BDF table share: case, wall time (ms), real-time factor, RHS
+/// evaluations, then err q and err a on the 1e-3 and on the 1e-4 grid.
+fn case_row(b: &Bench, wall: f64, rhs: f64, e3: &[f64; 6], e4: &[f64; 6]) -> String {
+    let (name, rtf) = (b.name, DURATION / wall);
+    let (q3, a3, q4, a4) = (fmt3(&e3[..3]), fmt3(&e3[3..]), fmt3(&e4[..3]), fmt3(&e4[3..]));
+    format!("| {name} | {:.2} | {rtf:.0} | {rhs:.0} | {q3} | {a3} | {q4} | {a4} |", wall * 1e3)
+}
+
 fn rhs_per_ball(md: &mut String) {
     writeln!(md, "## (a) One right-hand-side evaluation (contact forces + equations of motion)\n").unwrap();
     writeln!(md, "At the static equilibrium for F = (0, 2000, 40) N, inner waviness 2 µm × 7 lobes, ω_s = 50 rad/s, σ = 0.0025 s; best of 5 batches of 200 000 evaluations.\n").unwrap();
@@ -226,21 +234,7 @@ fn main() {
         let finer = run(&b, 11, Method::Adaptive(1e-10), 1e-4).2;
         let converged = worst(&errors(reference, &finer, 1));
         let (wall, rhs, e3, e4) = measure(&b, Method::Adaptive(DEFAULT), reference);
-        writeln!(
-            md,
-            "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} | {:.0e} / {:.0e} |",
-            b.name,
-            wall * 1e3,
-            DURATION / wall,
-            rhs,
-            fmt3(&e3[..3]),
-            fmt3(&e3[3..]),
-            fmt3(&e4[..3]),
-            fmt3(&e4[3..]),
-            converged.0,
-            converged.1
-        )
-        .unwrap();
+        writeln!(md, "{} {:.0e} / {:.0e} |", case_row(&b, wall, rhs, &e3, &e4), converged.0, converged.1).unwrap();
         if quick {
             continue;
         }
@@ -302,19 +296,7 @@ fn main() {
     let mut bdf_summary = Vec::new();
     for (b, reference) in cases().into_iter().zip(&references) {
         let (wall, rhs, e3, e4) = measure(&b, Method::Bdf(BDF_TOLERANCE), reference);
-        writeln!(
-            md,
-            "| {} | {:.2} | {:.0} | {:.0} | {} | {} | {} | {} |",
-            b.name,
-            wall * 1e3,
-            DURATION / wall,
-            rhs,
-            fmt3(&e3[..3]),
-            fmt3(&e3[3..]),
-            fmt3(&e4[..3]),
-            fmt3(&e4[3..])
-        )
-        .unwrap();
+        writeln!(md, "{}", case_row(&b, wall, rhs, &e3, &e4)).unwrap();
         let (q3, a3) = worst(&e3);
         let (q4, a4) = worst(&e4);
         bdf_summary.push((b.name, DURATION / wall, (q3.max(q4), a3.max(a4))));
