@@ -6,7 +6,7 @@ use std::cell::Cell;
 use std::ffi::CString;
 
 use fmi_sys::fmi2::*;
-use sabb::fmi::variables::{vr, Causality, Kind, GUID, VARIABLES};
+use sabb::fmi::variables::{vr, Causality, Kind, VARIABLES};
 
 struct Counting;
 
@@ -47,39 +47,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-extern "C" {
-    fn fmi2Instantiate(
-        name: fmi2String,
-        kind: fmi2Type,
-        guid: fmi2String,
-        resources: fmi2String,
-        functions: *const fmi2CallbackFunctions,
-        visible: fmi2Boolean,
-        logging_on: fmi2Boolean,
-    ) -> fmi2Component;
-    fn fmi2FreeInstance(c: fmi2Component);
-    fn fmi2SetupExperiment(
-        c: fmi2Component,
-        td: fmi2Boolean,
-        tol: f64,
-        t0: f64,
-        sd: fmi2Boolean,
-        t1: f64,
-    ) -> fmi2Status;
-    fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
-    fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
-    fn fmi2SetInteger(c: fmi2Component, vr: *const u32, n: usize, v: *const i32) -> fmi2Status;
-    fn fmi2SetReal(c: fmi2Component, vr: *const u32, n: usize, v: *const f64) -> fmi2Status;
-    fn fmi2GetReal(c: fmi2Component, vr: *const u32, n: usize, v: *mut f64) -> fmi2Status;
-    fn fmi2SetRealInputDerivatives(
-        c: fmi2Component,
-        vr: *const u32,
-        n: usize,
-        o: *const i32,
-        v: *const f64,
-    ) -> fmi2Status;
-    fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
-}
+#[path = "common/ffi.rs"]
+mod ffi;
+use ffi::*;
 
 unsafe extern "C" fn quiet(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2Status, _: fmi2String, _: fmi2String) {}
 
@@ -97,21 +67,12 @@ fn stepping_getting_and_setting_allocate_nothing() {
         componentEnvironment: std::ptr::null_mut(),
     };
     let name = CString::new("alloc").unwrap();
-    let guid = CString::new(GUID).unwrap();
     let outputs: Vec<u32> =
         VARIABLES.iter().filter(|v| v.causality == Causality::Output && v.kind == Kind::Real).map(|v| v.vr).collect();
     let mut values = vec![0.0; outputs.len()];
     for (sigma, p_irw, solver) in [(0.0025, 0.0, 0), (2.5e-5, 2e-6, 0), (0.0025, 2e-6, 1), (0.0025, 2e-6, 2)] {
         unsafe {
-            let c = fmi2Instantiate(
-                name.as_ptr(),
-                fmi2Type_fmi2CoSimulation,
-                guid.as_ptr(),
-                std::ptr::null(),
-                &functions,
-                0,
-                0,
-            );
+            let c = instantiate(&name, &functions);
             assert!(!c.is_null());
             assert_eq!(
                 fmi2SetReal(

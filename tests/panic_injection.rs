@@ -7,31 +7,13 @@ use std::ffi::{c_void, CStr, CString};
 use std::sync::Mutex;
 
 use fmi_sys::fmi2::*;
-use sabb::fmi::variables::GUID;
+
+#[path = "common/ffi.rs"]
+mod ffi;
+use ffi::*;
 
 extern "C" {
-    fn fmi2Instantiate(
-        n: fmi2String,
-        k: fmi2Type,
-        g: fmi2String,
-        r: fmi2String,
-        f: *const fmi2CallbackFunctions,
-        v: fmi2Boolean,
-        l: fmi2Boolean,
-    ) -> fmi2Component;
-    fn fmi2FreeInstance(c: fmi2Component);
-    fn fmi2SetupExperiment(
-        c: fmi2Component,
-        td: fmi2Boolean,
-        tol: f64,
-        t0: f64,
-        sd: fmi2Boolean,
-        t1: f64,
-    ) -> fmi2Status;
-    fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
-    fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
-    fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
-    fn fmi2Reset(c: fmi2Component) -> fmi2Status;
+    /// Test-only export (feature `panic-injection`): the next step panics inside the model.
     fn sabb_inject_panic(c: fmi2Component) -> fmi2Status;
 }
 
@@ -52,19 +34,11 @@ fn an_injected_panic_is_fmi2_error_and_the_instance_recovers() {
         stepFinished: None,
         componentEnvironment: std::ptr::null_mut::<c_void>(),
     };
-    let (name, guid) = (CString::new("panic").unwrap(), CString::new(GUID).unwrap());
+    let name = CString::new("panic").unwrap();
     // The test's panic hook would print the injected panic; keep the output clean.
     std::panic::set_hook(Box::new(|_| {}));
     unsafe {
-        let c = fmi2Instantiate(
-            name.as_ptr(),
-            fmi2Type_fmi2CoSimulation,
-            guid.as_ptr(),
-            std::ptr::null(),
-            &functions,
-            0,
-            0,
-        );
+        let c = instantiate(&name, &functions);
         assert!(!c.is_null());
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2Status_fmi2OK);
         assert_eq!(fmi2EnterInitializationMode(c), fmi2Status_fmi2OK);

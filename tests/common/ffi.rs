@@ -1,0 +1,51 @@
+//! The FMU's exported C functions, declared as a host declares them, for the tests that
+//! link the crate in and call its C ABI in the test process (allocations, panic injection).
+// The standard's names; each test calls its own subset.
+#![allow(non_snake_case, dead_code)]
+
+use std::ffi::{CStr, CString};
+
+use fmi_sys::fmi2::*;
+
+extern "C" {
+    pub fn fmi2Instantiate(
+        name: fmi2String,
+        kind: fmi2Type,
+        guid: fmi2String,
+        resources: fmi2String,
+        functions: *const fmi2CallbackFunctions,
+        visible: fmi2Boolean,
+        logging_on: fmi2Boolean,
+    ) -> fmi2Component;
+    pub fn fmi2FreeInstance(c: fmi2Component);
+    pub fn fmi2SetupExperiment(
+        c: fmi2Component,
+        td: fmi2Boolean,
+        tol: f64,
+        t0: f64,
+        sd: fmi2Boolean,
+        t1: f64,
+    ) -> fmi2Status;
+    pub fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
+    pub fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
+    pub fn fmi2SetInteger(c: fmi2Component, vr: *const u32, n: usize, v: *const i32) -> fmi2Status;
+    pub fn fmi2SetReal(c: fmi2Component, vr: *const u32, n: usize, v: *const f64) -> fmi2Status;
+    pub fn fmi2GetReal(c: fmi2Component, vr: *const u32, n: usize, v: *mut f64) -> fmi2Status;
+    pub fn fmi2SetRealInputDerivatives(
+        c: fmi2Component,
+        vr: *const u32,
+        n: usize,
+        o: *const i32,
+        v: *const f64,
+    ) -> fmi2Status;
+    pub fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
+    pub fn fmi2Reset(c: fmi2Component) -> fmi2Status;
+}
+
+/// fmi2Instantiate of this FMU (its GUID) as a co-simulation slave, not visible, logging off.
+pub unsafe fn instantiate(name: &CStr, functions: &fmi2CallbackFunctions) -> fmi2Component {
+    let guid = CString::new(sabb::fmi::variables::GUID).unwrap();
+    unsafe {
+        fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), functions, 0, 0)
+    }
+}
