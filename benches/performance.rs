@@ -6,6 +6,8 @@
 
 #[path = "../tests/abi/mod.rs"]
 mod abi;
+#[path = "../tests/common/accuracy.rs"]
+mod accuracy;
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -118,10 +120,9 @@ fn errors(run: &[[f64; 6]], reference: &[[f64; 6]], stride: usize) -> [f64; 6] {
     let n = run.len();
     let mut out = [0.0; 6];
     for c in 0..6 {
-        let pairs: Vec<(f64, f64)> = (n / 2..n).map(|k| (run[k][c], reference[(k + 1) * stride - 1][c])).collect();
-        let mean = pairs.iter().map(|p| p.1).sum::<f64>() / pairs.len() as f64;
-        let std = (pairs.iter().map(|p| (p.1 - mean).powi(2)).sum::<f64>() / pairs.len() as f64).sqrt();
-        out[c] = pairs.iter().map(|p| (p.0 - p.1).abs()).fold(0.0, f64::max) / std;
+        let (x, x_ref): (Vec<f64>, Vec<f64>) =
+            (n / 2..n).map(|k| (run[k][c], reference[(k + 1) * stride - 1][c])).unzip();
+        out[c] = accuracy::relative_error(&x, &x_ref);
     }
     out
 }

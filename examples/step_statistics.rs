@@ -16,6 +16,9 @@ use sabb::simulation::{nominal_state, Simulation, SolverSettings};
 use sabb::solver::{BearingProblem, Integrator, JacobianShape, OdeProblem, ProblemCache, Rosenbrock, Stats, Switch};
 use std::cell::RefCell;
 
+#[path = "../tests/common/accuracy.rs"]
+mod accuracy;
+
 /// The bearing's problem, recording the state at which every step starts.
 struct Recording<'a> {
     problem: BearingProblem<'a>,
@@ -80,11 +83,8 @@ fn run(params: &BearingParams, force: Vector3<f64>, tolerance: f64, comm: f64) -
 
 /// Worst max|x − x_ref| / std(x_ref) over the axes of q (0..3) and of a (3..6).
 fn worst_errors(run: &[[f64; 6]], reference: &[[f64; 6]]) -> (f64, f64) {
-    let error = |k: usize| {
-        let mean = reference.iter().map(|r| r[k]).sum::<f64>() / reference.len() as f64;
-        let std = (reference.iter().map(|r| (r[k] - mean).powi(2)).sum::<f64>() / reference.len() as f64).sqrt();
-        run.iter().zip(reference).map(|(x, r)| (x[k] - r[k]).abs()).fold(0.0, f64::max) / std
-    };
+    let axis = |samples: &[[f64; 6]], k: usize| samples.iter().map(|s| s[k]).collect::<Vec<f64>>();
+    let error = |k: usize| accuracy::relative_error(&axis(run, k), &axis(reference, k));
     ((0..3).map(error).fold(0.0, f64::max), (3..6).map(error).fold(0.0, f64::max))
 }
 

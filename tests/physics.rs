@@ -7,6 +7,10 @@ use sabb::bearing::{Bearing, BearingParams, Inputs};
 use sabb::simulation::{Simulation, SolverSettings};
 use sabb::solver::Solver;
 
+#[path = "common/accuracy.rs"]
+mod accuracy;
+use accuracy::{relative_error, spread};
+
 fn load(fx: f64, fy: f64, fz: f64) -> Inputs {
     Inputs { force: Vector3::new(fx, fy, fz), omega_s: 0.0 }
 }
@@ -319,12 +323,6 @@ fn benchmark_case(params: &BearingParams, tolerance: f64) -> Simulation {
     sim
 }
 
-/// The standard deviation of `x`.
-fn spread(x: &[f64]) -> f64 {
-    let mean = x.iter().sum::<f64>() / x.len() as f64;
-    (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
-}
-
 /// B2 of BENCHMARKS.md (σ = 0.0025 s, inner waviness) has a ball coming into contact
 /// 62 ns before the communication point t = 0.543 s. The acceleration reported there
 /// must be as good as anywhere else: within 3e-3 of its spread from a reference at
@@ -380,7 +378,8 @@ fn acceleration_is_accurate_at_every_cage_phase() {
         let (reference, mine) = (run(1e-10), run(sabb::simulation::DEFAULT_TOLERANCE));
         for axis in 0..3 {
             let r: Vec<f64> = reference.iter().map(|a| a[axis]).collect();
-            let worst = mine.iter().zip(&r).map(|(a, x)| (a[axis] - x).abs()).fold(0.0, f64::max) / spread(&r);
+            let m: Vec<f64> = mine.iter().map(|a| a[axis]).collect();
+            let worst = relative_error(&m, &r);
             assert!(worst < 1e-2, "ψ0 = {psi_0}, axis {axis}: acceleration off by {worst:.1e} of its spread");
         }
     }
