@@ -1,7 +1,11 @@
-//! Generates, from modelDescription/variables.toml (the single source of truth):
-//! - `$OUT_DIR/modelDescription.xml`, the FMI 2.0 model description;
-//! - `$OUT_DIR/variables.rs`, the value-reference constants and variable table;
-//! - `$OUT_DIR/variables.html`, the variable table of the documentation.
+//! Generates, from each FMU's variable table in modelDescription/ (the single source of
+//! truth: `variables.toml` for sabb, `sabb_element.toml` for the force element):
+//! - `$OUT_DIR/<prefix>modelDescription.xml`, the FMI 2.0 model description;
+//! - `$OUT_DIR/<prefix>variables.rs`, the value-reference constants and variable table;
+//! - `$OUT_DIR/<prefix>variables.html`, the variable table of the documentation.
+//!
+//! A table may take its parameters from another one (`[parameters] from = …`), so that
+//! the force element declares the bearing's parameters nowhere but in sabb's table.
 
 use std::collections::HashSet;
 use std::fmt::Write as _;
@@ -15,7 +19,17 @@ use serde::Deserialize;
 struct Spec {
     model: Model,
     experiment: Experiment,
+    /// Parameters taken from another table, all but the excluded ones, after this
+    /// table's own variables.
+    parameters: Option<Imported>,
     variable: Vec<Variable>,
+}
+
+#[derive(Deserialize)]
+struct Imported {
+    from: String,
+    #[serde(default)]
+    exclude: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -27,6 +41,8 @@ struct Model {
     version: String,
     copyright: String,
     license: String,
+    #[serde(default)]
+    provides_directional_derivative: bool,
 }
 
 #[derive(Deserialize)]
@@ -37,7 +53,7 @@ struct Experiment {
     step_size: f64,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 struct Variable {
     name: String,
     #[serde(rename = "type")]
@@ -50,6 +66,9 @@ struct Variable {
     min: Option<toml::Value>,
     max: Option<toml::Value>,
     description: String,
+    /// For an output: the inputs it depends on directly (ModelStructure/Outputs);
+    /// absent means all of them.
+    dependencies: Option<Vec<String>>,
 }
 
 impl Variable {
@@ -70,6 +89,7 @@ const UNITS: &[(&str, &[(&str, &str)], &[(&str, &str)])] = &[
     ("m/s2", &[("m", "1"), ("s", "-2")], &[]),
     ("N", &[("kg", "1"), ("m", "1"), ("s", "-2")], &[("kN", "0.001")]),
     ("N/m", &[("kg", "1"), ("s", "-2")], &[("N/um", "1e-6")]),
+    ("N.s/m", &[("kg", "1"), ("s", "-1")], &[]),
     // kg·m^-0.5·s^-2 has no integer base-unit exponents.
     ("N/m1.5", &[], &[]),
     ("kg", &[("kg", "1")], &[]),
@@ -132,7 +152,7 @@ fn xml(spec: &Spec, guid: &str) -> String {
         ("version", m.version.as_str()),
         ("copyright", m.copyright.as_str()),
         ("license", m.license.as_str()),
-        ("generationTool", "sabb build.rs from modelDescription/variables.toml"),
+        ("generationTool", "sabb build.rs from the variable tables in modelDescription/"),
         ("variableNamingConvention", "flat"),
         ("numberOfEventIndicators", "0"),
     ]);
@@ -148,7 +168,7 @@ fn xml(spec: &Spec, guid: &str) -> String {
         ("canNotUseMemoryManagementFunctions", "true"),
         ("canGetAndSetFMUstate", "true"),
         ("canSerializeFMUstate", "true"),
-        ("providesDirectionalDerivative", "false"),
+        ("providesDirectionalDerivative", if m.provides_directional_derivative { "true" } else { "false" }),
     ])))
     .unwrap();
 
@@ -233,8 +253,14 @@ fn xml(spec: &Spec, guid: &str) -> String {
         for (i, v) in spec.variable.iter().enumerate() {
             if v.causality == "output" {
                 let index = (i + 1).to_string();
-                w.write_event(Event::Empty(BytesStart::new("Unknown").with_attributes([("index", index.as_str())])))
-                    .unwrap();
+                let mut unknown = BytesStart::new("Unknown").with_attributes([("index", index.as_str())]);
+                // Initial unknowns also depend on the parameters: no list there means all.
+                if let (Some(names), "Outputs") = (&v.dependencies, section) {
+                    let (indices, kinds) = dependency_indices(spec, &v.name, names);
+                    unknown.push_attribute(("dependencies", indices.as_str()));
+                    unknown.push_attribute(("dependenciesKind", kinds.as_str()));
+                }
+                w.write_event(Event::Empty(unknown)).unwrap();
             }
         }
         w.write_event(Event::End(BytesEnd::new(section))).unwrap();
@@ -246,13 +272,29 @@ fn xml(spec: &Spec, guid: &str) -> String {
     text
 }
 
+/// The 1-based indices of the inputs `names` that output `output` depends on, and their
+/// kinds ("dependent": the outputs are nonlinear in their inputs).
+fn dependency_indices(spec: &Spec, output: &str, names: &[String]) -> (String, String) {
+    let mut indices = Vec::new();
+    for name in names {
+        let i = spec.variable.iter().position(|v| &v.name == name && v.causality == "input");
+        let i = i.unwrap_or_else(|| panic!("{output} depends on {name}, which is not an input"));
+        indices.push((i + 1).to_string());
+    }
+    let kinds = vec!["dependent"; indices.len()].join(" ");
+    (indices.join(" "), kinds)
+}
+
 fn rust(spec: &Spec, guid: &str) -> String {
     let mut out = String::new();
-    writeln!(out, "// Generated by build.rs from modelDescription/variables.toml. Do not edit.").unwrap();
+    writeln!(out, "// Generated by build.rs from the variable table of {}. Do not edit.", spec.model.model_identifier).unwrap();
     writeln!(out, "pub const GUID: &str = {guid:?};").unwrap();
     writeln!(out, "pub const MODEL_IDENTIFIER: &str = {:?};", spec.model.model_identifier).unwrap();
     writeln!(out, "pub const DEFAULT_STEP_SIZE: f64 = {:?};", spec.experiment.step_size).unwrap();
     writeln!(out, "pub const DEFAULT_STOP_TIME: f64 = {:?};", spec.experiment.stop_time).unwrap();
+    writeln!(out, "/// The log categories of modelDescription.xml, in order.").unwrap();
+    let names: Vec<String> = LOG_CATEGORIES.iter().map(|(name, _)| format!("{name:?}")).collect();
+    writeln!(out, "pub const LOG_CATEGORIES: [&str; {}] = [{}];", names.len(), names.join(", ")).unwrap();
     writeln!(out, "/// Value references, one per variable.").unwrap();
     writeln!(out, "pub mod vr {{").unwrap();
     for (vr, v) in spec.variable.iter().enumerate() {
@@ -319,20 +361,45 @@ fn html(spec: &Spec) -> String {
     out
 }
 
-fn main() {
-    let source = "modelDescription/variables.toml";
-    println!("cargo:rerun-if-changed={source}");
-    println!("cargo:rerun-if-changed=build.rs");
-    let text = std::fs::read_to_string(source).expect("read modelDescription/variables.toml");
-    let spec: Spec = toml::from_str(&text).expect("parse modelDescription/variables.toml");
+/// Reads a table, with the parameters it imports appended.
+fn read_spec(file: &str) -> Spec {
+    let path = format!("modelDescription/{file}");
+    println!("cargo:rerun-if-changed={path}");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {path}: {e}"));
+    let mut spec: Spec = toml::from_str(&text).unwrap_or_else(|e| panic!("parse {path}: {e}"));
+    if let Some(imported) = &spec.parameters {
+        let source = read_spec(&imported.from);
+        for name in &imported.exclude {
+            assert!(source.variable.iter().any(|v| &v.name == name), "{path} excludes {name}, which is not there");
+        }
+        let taken = source
+            .variable
+            .into_iter()
+            .filter(|v| v.causality == "parameter" && !imported.exclude.contains(&v.name));
+        spec.variable.extend(taken);
+    }
     let mut seen = HashSet::new();
     for v in &spec.variable {
-        assert!(seen.insert(const_name(&v.name)), "two variables map to the constant {}", const_name(&v.name));
+        assert!(seen.insert(const_name(&v.name)), "two variables of {path} map to the constant {}", const_name(&v.name));
     }
-    let guid = guid(&text);
+    spec
+}
+
+/// Writes the model description, the Rust table and the documentation table of one FMU.
+fn generate(file: &str, prefix: &str, out: &Path) {
+    let spec = read_spec(file);
+    // The GUID is a hash of the interface as parsed, not of the file's text: a comment
+    // or a reordering of keys leaves it alone.
+    let guid = guid(&xml(&spec, ""));
+    std::fs::write(out.join(format!("{prefix}modelDescription.xml")), xml(&spec, &guid)).unwrap();
+    std::fs::write(out.join(format!("{prefix}variables.rs")), rust(&spec, &guid)).unwrap();
+    std::fs::write(out.join(format!("{prefix}variables.html")), html(&spec)).unwrap();
+}
+
+fn main() {
+    println!("cargo:rerun-if-changed=build.rs");
     let out = std::env::var("OUT_DIR").unwrap();
     let out = Path::new(&out);
-    std::fs::write(out.join("modelDescription.xml"), xml(&spec, &guid)).unwrap();
-    std::fs::write(out.join("variables.rs"), rust(&spec, &guid)).unwrap();
-    std::fs::write(out.join("variables.html"), html(&spec)).unwrap();
+    generate("variables.toml", "", out);
+    generate("sabb_element.toml", "sabb_element_", out);
 }

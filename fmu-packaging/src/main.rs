@@ -1,10 +1,12 @@
-//! Builds the release cdylib and writes `target/fmu/sabb.fmu`:
+//! Builds the release cdylib and writes both FMUs from it, `target/fmu/sabb.fmu` and
+//! `target/fmu/sabb_element.fmu` (one binary serves both: the GUID picks the model):
 //!
 //! ```text
 //! modelDescription.xml
-//! binaries/linux64/sabb.so
+//! binaries/linux64/<modelIdentifier>.so
 //! documentation/index.html
-//! documentation/reference_default_experiment.csv
+//! documentation/model.md                          (docs/model.md: what the FMU implements)
+//! documentation/reference_default_experiment.csv  (sabb.fmu)
 //! ```
 //!
 //! Run it as `cargo run --release -p fmu-packaging`.
@@ -15,8 +17,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use sabb::fmi::instance::{Instance, Status};
+use sabb::fmi::FmuInstance;
 use sabb::fmi::variables::{
-    Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, GUID, MODEL_DESCRIPTION, VARIABLES, VARIABLES_HTML,
+    self, element, Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_DESCRIPTION, VARIABLES,
 };
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, ZipWriter};
@@ -69,26 +72,58 @@ fn reference_results() -> String {
     csv
 }
 
-fn documentation() -> String {
-    include_str!("index.html").replace("{{VARIABLES}}", VARIABLES_HTML).replace("{{GUID}}", GUID)
+/// One FMU: its identifier, model description, documentation page and extra files.
+struct Fmu<'a> {
+    identifier: &'a str,
+    model_description: &'a str,
+    documentation: String,
+    extra: Vec<(&'a str, String)>,
 }
 
-fn main() {
-    let root = workspace_root();
-    let library = build_cdylib(&root);
-    let out_dir = root.join("target").join("fmu");
-    std::fs::create_dir_all(&out_dir).expect("create target/fmu");
-    let fmu_path = out_dir.join("sabb.fmu");
-    let mut zip = ZipWriter::new(File::create(&fmu_path).expect("create target/fmu/sabb.fmu"));
+fn documentation(template: &str, variables: &str, guid: &str) -> String {
+    template.replace("{{VARIABLES}}", variables).replace("{{GUID}}", guid)
+}
+
+fn write_fmu(out_dir: &Path, library: &[u8], fmu: &Fmu, model_document: &str) -> PathBuf {
+    let path = out_dir.join(format!("{}.fmu", fmu.identifier));
+    let mut zip = ZipWriter::new(File::create(&path).unwrap_or_else(|e| panic!("create {}: {e}", path.display())));
     let options = SimpleFileOptions::default().compression_method(CompressionMethod::Deflated);
     let mut add = |name: &str, bytes: &[u8]| {
         zip.start_file(name, options).expect("zip entry");
         zip.write_all(bytes).expect("zip write");
     };
-    add("modelDescription.xml", MODEL_DESCRIPTION.as_bytes());
-    add("binaries/linux64/sabb.so", &std::fs::read(&library).expect("read libsabb.so"));
-    add("documentation/index.html", documentation().as_bytes());
-    add("documentation/reference_default_experiment.csv", reference_results().as_bytes());
+    add("modelDescription.xml", fmu.model_description.as_bytes());
+    add(&format!("binaries/linux64/{}.so", fmu.identifier), library);
+    add("documentation/index.html", fmu.documentation.as_bytes());
+    add("documentation/model.md", model_document.as_bytes());
+    for (name, text) in &fmu.extra {
+        add(&format!("documentation/{name}"), text.as_bytes());
+    }
     zip.finish().expect("finish the FMU archive");
-    println!("wrote {}", fmu_path.display());
+    path
+}
+
+fn main() {
+    let root = workspace_root();
+    let library = std::fs::read(build_cdylib(&root)).expect("read libsabb.so");
+    let model_document = std::fs::read_to_string(root.join("docs/model.md")).expect("read docs/model.md");
+    let out_dir = root.join("target").join("fmu");
+    std::fs::create_dir_all(&out_dir).expect("create target/fmu");
+    let fmus = [
+        Fmu {
+            identifier: variables::MODEL_IDENTIFIER,
+            model_description: MODEL_DESCRIPTION,
+            documentation: documentation(include_str!("index.html"), variables::VARIABLES_HTML, variables::GUID),
+            extra: vec![("reference_default_experiment.csv", reference_results())],
+        },
+        Fmu {
+            identifier: element::MODEL_IDENTIFIER,
+            model_description: element::MODEL_DESCRIPTION,
+            documentation: documentation(include_str!("element.html"), element::VARIABLES_HTML, element::GUID),
+            extra: vec![],
+        },
+    ];
+    for fmu in &fmus {
+        println!("wrote {} (binaries: linux64)", write_fmu(&out_dir, &library, fmu, &model_document).display());
+    }
 }

@@ -216,6 +216,8 @@ impl<F: FnMut(&BallState)> VisitBall for F {
 /// Accumulates [`Bearing::contact_jacobian`] over the loaded balls, per lane.
 struct JacobianSum<'a> {
     bearing: &'a Bearing,
+    /// 1/√ of the smallest deformation whose δ^-1/2 enters ∂K_t/∂q.
+    max_inv_root: f64x2,
     q: Vector3<f64>,
     force: Lanes3,
     tangent: Lanes33,
@@ -543,8 +545,16 @@ impl Bearing {
 
     /// [`Bearing::contact_jacobian`] with the angles already taken.
     pub fn contact_jacobian_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactJacobian {
+        self.contact_jacobian_floored(q, angles, JACOBIAN_MIN_DEFORMATION)
+    }
+
+    /// [`Bearing::contact_jacobian_at`] with the 1/√δ of ∂K_t/∂q capped at δ =
+    /// `min_deformation` instead of [`JACOBIAN_MIN_DEFORMATION`]: the force element's
+    /// partial derivatives are exact down to δ = [`EXACT_MIN_DEFORMATION`].
+    pub fn contact_jacobian_floored(&self, q: &Vector3<f64>, angles: &Angles, min_deformation: f64) -> ContactJacobian {
         let mut sum = JacobianSum {
             bearing: self,
+            max_inv_root: f64x2::splat(1.0 / min_deformation.sqrt()),
             q: *q,
             force: Lanes3::default(),
             tangent: Lanes33::default(),
@@ -588,7 +598,7 @@ impl Bearing {
         out.tangent[2][2] += g + hd[2] * d[2];
         // 1/√max(δ, JACOBIAN_MIN_DEFORMATION) as √δ·(1/δ), whose division does not wait
         // for the square root; h' is 0 on an unloaded lane like g and h.
-        let inv_root = (b.root * (one / b.deformation)).min(f64x2::splat(1.0 / JACOBIAN_MIN_DEFORMATION.sqrt()));
+        let inv_root = (b.root * (one / b.deformation)).min(out.max_inv_root);
         let a_ij = b.centre_distance;
         let inv_a = b.inv_centre_distance;
         let h_prime = b.loaded.blend((0.75 * k) * inv_root * (inv_a * inv_a) - 3.0 * h * inv_a, zero);
@@ -724,6 +734,10 @@ impl Bearing {
 /// steps once the θ_s column was analytic (a ball just entering contact matters), and
 /// below 1e-10 m nothing changes.
 pub const JACOBIAN_MIN_DEFORMATION: f64 = 1e-10;
+
+/// The floor of [`Bearing::contact_jacobian_floored`] for exact derivatives: far below any
+/// deformation that carries a load (1e-30 m gives 1e-45 N), and its 1/√δ stays finite.
+pub const EXACT_MIN_DEFORMATION: f64 = 1e-30;
 
 /// Below this |q_k| (m) the secant difference quotient is replaced by the tangent diagonal,
 /// its limit: the quotient of two nearly equal forces would carry only rounding noise.

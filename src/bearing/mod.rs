@@ -3,14 +3,17 @@
 //! - [`params`]: parameters (Table 2) and their validation;
 //! - [`contact`]: the contact law — kinematics, clearance, waviness, Hertz, F_b, stiffness;
 //! - [`dynamics`]: equations of motion and their Jacobian;
-//! - [`equilibrium`]: the static equilibrium that starts every run.
+//! - [`equilibrium`]: the static equilibrium that starts every run;
+//! - [`element`]: the bearing as a force element (journal motion in, force out).
 
 pub mod contact;
 pub mod dynamics;
+pub mod element;
 pub mod equilibrium;
 pub mod params;
 
 pub use contact::{BallContact, Bearing, ContactJacobian, ContactSummary};
+pub use element::ElementForces;
 pub use dynamics::{Evaluation, InputRamp, Inputs, State};
 pub use equilibrium::Equilibrium;
 pub use params::{BearingError, BearingParams, DampingLaw};

@@ -149,6 +149,67 @@ impl BearingParams {
         (self.f_ir + self.f_or - 1.0) * self.d_b
     }
 
+    /// The parameter called `name` in the FMUs' variable tables (docs/model.md §3), as
+    /// a number (the integers and the damping law's code too); `None` for another name.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        let p = self;
+        Some(match name {
+            "D_b" => p.d_b,
+            "f_ir" => p.f_ir,
+            "f_or" => p.f_or,
+            "alpha_0" => p.alpha_0,
+            "N_b" => p.n_b as f64,
+            "M" => p.mass,
+            "K" => p.k_contact,
+            "sigma" => p.sigma,
+            "e" => p.e,
+            "g" => p.g,
+            "P_n" => p.p_n,
+            "P_irw" => p.p_irw,
+            "N_irw" => p.n_irw as f64,
+            "theta0_irw" => p.theta0_irw,
+            "P_orw" => p.p_orw,
+            "N_orw" => p.n_orw as f64,
+            "theta0_orw" => p.theta0_orw,
+            "psi_0" => p.psi_0,
+            "theta0_s" => p.theta0_s,
+            "damping_law" => p.damping_law.code() as f64,
+            _ => return None,
+        })
+    }
+
+    /// Sets the parameter called `name` (see [`BearingParams::get`]); `false` for another
+    /// name. Integers are truncated; an unknown damping-law code leaves the tangent law.
+    /// [`BearingParams::validate`] judges the result.
+    pub fn set(&mut self, name: &str, value: f64) -> bool {
+        let p = self;
+        let count = value as usize;
+        match name {
+            "D_b" => p.d_b = value,
+            "f_ir" => p.f_ir = value,
+            "f_or" => p.f_or = value,
+            "alpha_0" => p.alpha_0 = value,
+            "N_b" => p.n_b = count,
+            "M" => p.mass = value,
+            "K" => p.k_contact = value,
+            "sigma" => p.sigma = value,
+            "e" => p.e = value,
+            "g" => p.g = value,
+            "P_n" => p.p_n = value,
+            "P_irw" => p.p_irw = value,
+            "N_irw" => p.n_irw = count,
+            "theta0_irw" => p.theta0_irw = value,
+            "P_orw" => p.p_orw = value,
+            "N_orw" => p.n_orw = count,
+            "theta0_orw" => p.theta0_orw = value,
+            "psi_0" => p.psi_0 = value,
+            "theta0_s" => p.theta0_s = value,
+            "damping_law" => p.damping_law = DampingLaw::from_code(value as i32).unwrap_or(DampingLaw::Tangent),
+            _ => return false,
+        }
+        true
+    }
+
     /// Rejects every impossible value, naming the field, the value and the allowed range.
     pub fn validate(&self) -> Result<(), BearingError> {
         let p = self;
@@ -238,6 +299,23 @@ mod tests {
                 other => panic!("{name}: expected an error, got {other:?}"),
             }
         }
+    }
+
+    #[test]
+    fn every_parameter_reads_back_what_was_set_by_name() {
+        let names = [
+            "D_b", "f_ir", "f_or", "alpha_0", "N_b", "M", "K", "sigma", "e", "g", "P_n", "P_irw", "N_irw",
+            "theta0_irw", "P_orw", "N_orw", "theta0_orw", "psi_0", "theta0_s", "damping_law",
+        ];
+        for (i, name) in names.iter().enumerate() {
+            let mut p = BearingParams::default();
+            let value = if *name == "damping_law" { 1.0 } else { 3.0 + i as f64 };
+            assert!(p.set(name, value), "{name}");
+            assert_eq!(p.get(name), Some(value), "{name}");
+            assert_ne!(p, BearingParams::default(), "{name} changed nothing");
+        }
+        assert!(!BearingParams::default().set("omega_s", 1.0));
+        assert_eq!(BearingParams::default().get("omega_s"), None);
     }
 
     #[test]

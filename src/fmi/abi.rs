@@ -13,9 +13,11 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use super::instance::{mask, Instance, Logger, Status, StatusKind};
-use super::state::FmuState;
-use super::variables::GUID;
+use super::core::{mask, FmuInstance, Logger, Status, StatusKind};
+use super::element::ElementInstance;
+use super::instance::Instance;
+use super::state::SavedState;
+use super::variables::{element, GUID};
 
 /// Marks a live component; cleared when it is freed.
 const MAGIC: u64 = 0x5341_4242_2046_4d55;
@@ -27,9 +29,10 @@ const MAGIC: u64 = 0x5341_4242_2046_4d55;
 #[repr(C)]
 struct Component {
     magic: u64,
-    instance: Instance,
+    /// sabb's or the force element's instance, chosen by the GUID at instantiation.
+    instance: Box<dyn FmuInstance>,
     /// The FMU states handed out by this instance, the only ones it accepts back.
-    states: Vec<*mut FmuState>,
+    states: Vec<*mut SavedState>,
 }
 
 fn to_c(status: Status) -> fmi2Status {
@@ -78,7 +81,7 @@ where
                 "internal error ({}); the instance is now in the error state: fmi2Reset or fmi2SetFMUstate recovers it",
                 panic_message(payload.as_ref())
             );
-            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.fail(function, &message)));
+            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.core_mut().fail(function, &message)));
             fmi2Status_fmi2Error
         }
     }
@@ -105,8 +108,8 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
     }
 }
 
-fn null_argument(instance: &mut Instance, function: &str, argument: &str, n: usize) -> Status {
-    instance.fail(function, &format!("{argument} is NULL with n = {n}; it must point to n elements"))
+fn null_argument(instance: &mut Box<dyn FmuInstance>, function: &str, argument: &str, n: usize) -> Status {
+    instance.core_mut().fail(function, &format!("{argument} is NULL with n = {n}; it must point to n elements"))
 }
 
 fn status_kind(kind: fmi2StatusKind) -> Option<StatusKind> {
@@ -185,11 +188,18 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if fmuGUID.is_null() {
             return refuse(&format!("fmuGUID is NULL; this FMU's GUID is {GUID}"));
         }
+        // One binary serves both FMUs; the GUID of the model description says which.
         let guid = unsafe { CStr::from_ptr(fmuGUID) }.to_string_lossy();
-        if guid != GUID {
-            return refuse(&format!("fmuGUID {guid} does not match this FMU's GUID {GUID}"));
-        }
-        let instance = Instance::new(&name, logger, loggingOn != 0);
+        let instance: Box<dyn FmuInstance> = if guid == GUID {
+            Box::new(Instance::new(&name, logger, loggingOn != 0))
+        } else if guid == element::GUID {
+            Box::new(ElementInstance::new(&name, logger, loggingOn != 0))
+        } else {
+            return refuse(&format!(
+                "fmuGUID {guid} does not match this FMU's GUID: {GUID} (sabb) or {} (sabb_element)",
+                element::GUID
+            ));
+        };
         Box::into_raw(Box::new(Component { magic: MAGIC, instance, states: Vec::new() })) as fmi2Component
     }));
     result.unwrap_or(std::ptr::null_mut())
@@ -224,14 +234,14 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
             let mut names = Vec::with_capacity(pointers.len());
             for &p in pointers {
                 if p.is_null() {
-                    return k.instance.fail("fmi2SetDebugLogging", "a category name is NULL");
+                    return k.instance.core_mut().fail("fmi2SetDebugLogging", "a category name is NULL");
                 }
                 match CStr::from_ptr(p).to_str() {
                     Ok(s) => names.push(s),
-                    Err(_) => return k.instance.fail("fmi2SetDebugLogging", "a category name is not UTF-8"),
+                    Err(_) => return k.instance.core_mut().fail("fmi2SetDebugLogging", "a category name is not UTF-8"),
                 }
             }
-            k.instance.set_debug_logging(loggingOn != 0, &names)
+            k.instance.core_mut().set_debug_logging(loggingOn != 0, &names)
         })
     }
 }
@@ -268,7 +278,7 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    unsafe { with(c, "fmi2Terminate", |k| k.instance.terminate()) }
+    unsafe { with(c, "fmi2Terminate", |k| k.instance.core_mut().terminate()) }
 }
 
 #[no_mangle]
@@ -335,7 +345,8 @@ macro_rules! no_variables_of_type {
                         return null_argument(&mut k.instance, stringify!($fname), "vr or value", nvr);
                     }
                     let vrs = slice(vr, nvr).unwrap_or(&[]);
-                    k.instance.get_or_set_other(stringify!($fname), $mask, $kind, vrs)
+                    let lookup = k.instance.lookup();
+                    k.instance.core_mut().get_or_set_other(stringify!($fname), $mask, $kind, vrs, lookup)
                 })
             }
         }
@@ -354,8 +365,8 @@ no_variables_of_type!(fmi2SetString, *const fmi2String, mask::SET_OTHER, "String
 // -------------------------------------------------------------- FMU state
 
 /// The state behind `s`, if this component handed it out.
-fn owned(k: &Component, s: fmi2FMUstate) -> Option<*mut FmuState> {
-    let p = s as *mut FmuState;
+fn owned(k: &Component, s: fmi2FMUstate) -> Option<*mut SavedState> {
+    let p = s as *mut SavedState;
     k.states.contains(&p).then_some(p)
 }
 
@@ -364,12 +375,13 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
     unsafe {
         with(c, "fmi2GetFMUstate", |k| {
             if FMUstate.is_null() {
-                return k.instance.fail("fmi2GetFMUstate", "FMUstate is NULL");
+                return k.instance.core_mut().fail("fmi2GetFMUstate", "FMUstate is NULL");
             }
             let existing = *FMUstate;
             if !existing.is_null() && owned(k, existing).is_none() {
                 return k
                     .instance
+                    .core_mut()
                     .fail("fmi2GetFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
             }
             let state = match k.instance.get_fmu_state() {
@@ -381,7 +393,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
                 k.states.push(p);
                 *FMUstate = p as fmi2FMUstate;
             } else {
-                *(existing as *mut FmuState) = state;
+                *(existing as *mut SavedState) = state;
             }
             Status::Ok
         })
@@ -393,7 +405,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
     unsafe {
         with(c, "fmi2SetFMUstate", |k| match owned(k, FMUstate) {
             Some(p) => k.instance.set_fmu_state(&*p),
-            None => k.instance.fail("fmi2SetFMUstate", "FMUstate is not an FMU state of this instance"),
+            None => k.instance.core_mut().fail("fmi2SetFMUstate", "FMUstate is not an FMU state of this instance"),
         })
     }
 }
@@ -403,13 +415,13 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
     unsafe {
         with(c, "fmi2FreeFMUstate", |k| {
             if FMUstate.is_null() {
-                return k.instance.fail("fmi2FreeFMUstate", "FMUstate is NULL");
+                return k.instance.core_mut().fail("fmi2FreeFMUstate", "FMUstate is NULL");
             }
             if (*FMUstate).is_null() {
                 return Status::Ok;
             }
             let Some(p) = owned(k, *FMUstate) else {
-                return k.instance.fail("fmi2FreeFMUstate", "*FMUstate is not an FMU state of this instance");
+                return k.instance.core_mut().fail("fmi2FreeFMUstate", "*FMUstate is not an FMU state of this instance");
             };
             k.states.retain(|&q| q != p);
             drop(Box::from_raw(p));
@@ -428,12 +440,12 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     unsafe {
         with(c, "fmi2SerializedFMUstateSize", |k| {
             let Some(p) = owned(k, FMUstate) else {
-                return k.instance.fail("fmi2SerializedFMUstateSize", "FMUstate is not an FMU state of this instance");
+                return k.instance.core_mut().fail("fmi2SerializedFMUstateSize", "FMUstate is not an FMU state of this instance");
             };
             if size.is_null() {
-                return k.instance.fail("fmi2SerializedFMUstateSize", "size is NULL");
+                return k.instance.core_mut().fail("fmi2SerializedFMUstateSize", "size is NULL");
             }
-            let status = k.instance.serialize_check("fmi2SerializedFMUstateSize");
+            let status = k.instance.core_mut().serialize_check("fmi2SerializedFMUstateSize");
             if status == Status::Ok {
                 *size = (*p).serialize().len();
             }
@@ -452,15 +464,15 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     unsafe {
         with(c, "fmi2SerializeFMUstate", |k| {
             let Some(p) = owned(k, FMUstate) else {
-                return k.instance.fail("fmi2SerializeFMUstate", "FMUstate is not an FMU state of this instance");
+                return k.instance.core_mut().fail("fmi2SerializeFMUstate", "FMUstate is not an FMU state of this instance");
             };
-            let status = k.instance.serialize_check("fmi2SerializeFMUstate");
+            let status = k.instance.core_mut().serialize_check("fmi2SerializeFMUstate");
             if status != Status::Ok {
                 return status;
             }
             let bytes = (*p).serialize();
             if size < bytes.len() {
-                return k.instance.fail(
+                return k.instance.core_mut().fail(
                     "fmi2SerializeFMUstate",
                     &format!("size = {size} is too small: the serialized state needs {} bytes", bytes.len()),
                 );
@@ -484,12 +496,13 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     unsafe {
         with(c, "fmi2DeSerializeFMUstate", |k| {
             if FMUstate.is_null() {
-                return k.instance.fail("fmi2DeSerializeFMUstate", "FMUstate is NULL");
+                return k.instance.core_mut().fail("fmi2DeSerializeFMUstate", "FMUstate is NULL");
             }
             let existing = *FMUstate;
             if !existing.is_null() && owned(k, existing).is_none() {
                 return k
                     .instance
+                    .core_mut()
                     .fail("fmi2DeSerializeFMUstate", "*FMUstate is neither NULL nor an FMU state of this instance");
             }
             let Some(bytes) = slice(serializedState as *const u8, size) else {
@@ -504,7 +517,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
                 k.states.push(p);
                 *FMUstate = p as fmi2FMUstate;
             } else {
-                *(existing as *mut FmuState) = state;
+                *(existing as *mut SavedState) = state;
             }
             Status::Ok
         })
@@ -514,16 +527,29 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
-    _vUnknown_ref: *const fmi2ValueReference,
-    _nUnknown: usize,
-    _vKnown_ref: *const fmi2ValueReference,
-    _nKnown: usize,
-    _dvKnown: *const fmi2Real,
-    _dvUnknown: *mut fmi2Real,
+    vUnknown_ref: *const fmi2ValueReference,
+    nUnknown: usize,
+    vKnown_ref: *const fmi2ValueReference,
+    nKnown: usize,
+    dvKnown: *const fmi2Real,
+    dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     unsafe {
         with(c, "fmi2GetDirectionalDerivative", |k| {
-            k.instance.fail("fmi2GetDirectionalDerivative", "not provided (providesDirectionalDerivative = false)")
+            let (Some(unknown), Some(known), Some(seed), Some(out)) = (
+                slice(vUnknown_ref, nUnknown),
+                slice(vKnown_ref, nKnown),
+                slice(dvKnown, nKnown),
+                slice_mut(dvUnknown, nUnknown),
+            ) else {
+                return null_argument(
+                    &mut k.instance,
+                    "fmi2GetDirectionalDerivative",
+                    "vUnknown_ref, vKnown_ref, dvKnown or dvUnknown",
+                    nUnknown.max(nKnown),
+                );
+            };
+            k.instance.get_directional_derivative(unknown, known, seed, out)
         })
     }
 }
@@ -579,7 +605,7 @@ pub unsafe extern "C" fn fmi2DoStep(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    unsafe { with(c, "fmi2CancelStep", |k| k.instance.cancel_step()) }
+    unsafe { with(c, "fmi2CancelStep", |k| k.instance.core_mut().cancel_step()) }
 }
 
 /// The fmi2Get*Status functions: the status kind and the value pointer are checked here,
@@ -591,12 +617,12 @@ macro_rules! status_getter {
             unsafe {
                 with(c, stringify!($fname), |k| {
                     let Some($kind) = status_kind(s) else {
-                        return k.instance.fail(stringify!($fname), &format!("unknown status kind {s}"));
+                        return k.instance.core_mut().fail(stringify!($fname), &format!("unknown status kind {s}"));
                     };
                     if value.is_null() {
-                        return k.instance.fail(stringify!($fname), "value is NULL");
+                        return k.instance.core_mut().fail(stringify!($fname), "value is NULL");
                     }
-                    let $instance = &mut k.instance;
+                    let $instance = k.instance.core_mut();
                     let (status, v): (Status, Option<$t>) = $body;
                     if let (Status::Ok, Some(v)) = (status, v) {
                         *value = v;
@@ -633,7 +659,7 @@ status_getter!(fmi2GetStringStatus, fmi2String, |instance, kind| {
 pub unsafe extern "C" fn sabb_inject_panic(c: fmi2Component) -> fmi2Status {
     unsafe {
         with(c, "sabb_inject_panic", |k| {
-            k.instance.panic_in_next_step = true;
+            k.instance.inject_panic();
             Status::Ok
         })
     }

@@ -1,11 +1,20 @@
-//! The FMI 2.0 co-simulation layer: the only `unsafe` in the crate.
+//! The FMI 2.0 co-simulation layer: the only `unsafe` in the crate. One binary serves
+//! both FMUs (sabb.fmu and sabb_element.fmu); the GUID given to fmi2Instantiate picks
+//! the model.
 //!
-//! - [`variables`]: the variable table (generated from modelDescription/variables.toml);
-//! - [`instance`]: one FMU instance — state machine, argument checks, get/set by value reference;
+//! - [`variables`]: the variable tables (generated from modelDescription/*.toml);
+//! - [`core`]: what both FMUs share — state machine, statuses, logging, argument
+//!   checks, and [`FmuInstance`], the interface the ABI drives;
+//! - [`instance`]: one sabb instance (the shaft on its bearing, integrated in time);
+//! - [`element`]: one sabb_element instance (the force element);
 //! - [`state`]: FMU state snapshots and their serialized, checksummed form;
-//! - `abi`: the exported `extern "C"` functions, thin wrappers over [`instance`].
+//! - `abi`: the exported `extern "C"` functions, thin wrappers over [`FmuInstance`].
 
 mod abi;
+pub mod core;
+pub mod element;
 pub mod instance;
 pub mod state;
 pub mod variables;
+
+pub use self::core::FmuInstance;

@@ -19,14 +19,33 @@ use crate::bearing::{BearingParams, DampingLaw, InputRamp, Inputs, State};
 use crate::simulation::Snapshot;
 use crate::solver::{Bdf, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
 
-use super::instance::{Config, Phase};
+use super::core::Phase;
+use super::element::ElementState;
+use super::instance::Config;
 use super::variables::GUID;
 
 const MAGIC: &[u8; 8] = b"SABBFMU2";
 /// Bump when the payload layout changes.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
-/// Everything that makes up an instance's state, as `fmi2GetFMUstate` captures it.
+/// A captured FMU state of either FMU, as the ABI hands it out.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SavedState {
+    Shaft(FmuState),
+    Element(ElementState),
+}
+
+impl SavedState {
+    /// The serialized form, with header and checksum.
+    pub fn serialize(&self) -> Vec<u8> {
+        match self {
+            SavedState::Shaft(s) => s.serialize(),
+            SavedState::Element(s) => s.serialize(),
+        }
+    }
+}
+
+/// Everything that makes up a sabb instance's state, as `fmi2GetFMUstate` captures it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FmuState {
     pub phase: Phase,
@@ -37,42 +56,85 @@ pub struct FmuState {
     pub simulation: Option<Snapshot>,
 }
 
-struct Encoder(Vec<u8>);
+pub(crate) struct Encoder(pub(crate) Vec<u8>);
 
 impl Encoder {
-    fn f64(&mut self, v: f64) {
+    pub(crate) fn f64(&mut self, v: f64) {
         self.0.extend_from_slice(&v.to_bits().to_le_bytes());
     }
-    fn u64(&mut self, v: u64) {
+    pub(crate) fn u64(&mut self, v: u64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn i64(&mut self, v: i64) {
+    pub(crate) fn i64(&mut self, v: i64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn u8(&mut self, v: u8) {
+    pub(crate) fn u8(&mut self, v: u8) {
         self.0.push(v);
     }
-    fn vector3(&mut self, v: &nalgebra::Vector3<f64>) {
+    pub(crate) fn vector3(&mut self, v: &nalgebra::Vector3<f64>) {
         v.iter().for_each(|x| self.f64(*x));
     }
-    fn state(&mut self, v: &State) {
+    pub(crate) fn state(&mut self, v: &State) {
         v.iter().for_each(|x| self.f64(*x));
     }
-    fn optional(&mut self, v: Option<f64>) {
+    pub(crate) fn optional(&mut self, v: Option<f64>) {
         self.u8(v.is_some() as u8);
         self.f64(v.unwrap_or(0.0));
     }
-    fn inputs(&mut self, u: &Inputs) {
+    pub(crate) fn inputs(&mut self, u: &Inputs) {
         self.vector3(&u.force);
         self.f64(u.omega_s);
     }
 }
 
+/// `payload` with the header (magic, layout version, the FMU's GUID, length) and the
+/// checksum of the module's table around it.
+pub(crate) fn frame(guid: &str, payload: &[u8]) -> Vec<u8> {
+    let mut out = Encoder(Vec::with_capacity(payload.len() + 64));
+    out.0.extend_from_slice(MAGIC);
+    out.0.extend_from_slice(&LAYOUT_VERSION.to_le_bytes());
+    out.0.extend_from_slice(&(guid.len() as u32).to_le_bytes());
+    out.0.extend_from_slice(guid.as_bytes());
+    out.u64(payload.len() as u64);
+    out.0.extend_from_slice(payload);
+    let crc = crc32fast::hash(&out.0);
+    out.0.extend_from_slice(&crc.to_le_bytes());
+    out.0
+}
+
+/// The payload of a serialized state of the FMU with `guid`, or why it is refused.
+pub(crate) fn unframe<'a>(guid: &str, bytes: &'a [u8]) -> Result<&'a [u8], DecodeError> {
+    if bytes.len() < MAGIC.len() + 4 + 4 {
+        return Err("the serialized state is truncated");
+    }
+    if &bytes[..8] != MAGIC {
+        return Err("the bytes are not a serialized state of this FMU (bad magic)");
+    }
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    let mut d = Decoder { bytes: &bytes[8..] };
+    let version = u32::from_le_bytes(d.array()?);
+    if version != LAYOUT_VERSION {
+        return Err("the serialized state has another layout version");
+    }
+    let guid_len = u32::from_le_bytes(d.array()?) as usize;
+    if d.take(guid_len)? != guid.as_bytes() {
+        return Err("the serialized state comes from an FMU with another GUID");
+    }
+    let payload_len = d.usize()?;
+    if d.bytes.len() != payload_len.checked_add(4).ok_or("the payload length is out of range")? {
+        return Err("the serialized state has the wrong length (truncated or padded)");
+    }
+    if crc32fast::hash(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
+        return Err("the serialized state fails its checksum (corrupted)");
+    }
+    Ok(&d.bytes[..payload_len])
+}
+
 /// Why a serialized state was refused.
 pub type DecodeError = &'static str;
 
-struct Decoder<'a> {
-    bytes: &'a [u8],
+pub(crate) struct Decoder<'a> {
+    pub(crate) bytes: &'a [u8],
 }
 
 impl<'a> Decoder<'a> {
@@ -89,32 +151,32 @@ impl<'a> Decoder<'a> {
         a.copy_from_slice(self.take(N)?);
         Ok(a)
     }
-    fn f64(&mut self) -> Result<f64, DecodeError> {
+    pub(crate) fn f64(&mut self) -> Result<f64, DecodeError> {
         Ok(f64::from_bits(u64::from_le_bytes(self.array()?)))
     }
-    fn u64(&mut self) -> Result<u64, DecodeError> {
+    pub(crate) fn u64(&mut self) -> Result<u64, DecodeError> {
         Ok(u64::from_le_bytes(self.array()?))
     }
-    fn i64(&mut self) -> Result<i64, DecodeError> {
+    pub(crate) fn i64(&mut self) -> Result<i64, DecodeError> {
         Ok(i64::from_le_bytes(self.array()?))
     }
-    fn u8(&mut self) -> Result<u8, DecodeError> {
+    pub(crate) fn u8(&mut self) -> Result<u8, DecodeError> {
         Ok(self.take(1)?[0])
     }
-    fn usize(&mut self) -> Result<usize, DecodeError> {
+    pub(crate) fn usize(&mut self) -> Result<usize, DecodeError> {
         usize::try_from(self.u64()?).map_err(|_| "a count in the serialized state is out of range")
     }
-    fn vector3(&mut self) -> Result<nalgebra::Vector3<f64>, DecodeError> {
+    pub(crate) fn vector3(&mut self) -> Result<nalgebra::Vector3<f64>, DecodeError> {
         Ok(nalgebra::Vector3::new(self.f64()?, self.f64()?, self.f64()?))
     }
-    fn state(&mut self) -> Result<State, DecodeError> {
+    pub(crate) fn state(&mut self) -> Result<State, DecodeError> {
         let mut s = State::zeros();
         for x in s.iter_mut() {
             *x = self.f64()?;
         }
         Ok(s)
     }
-    fn optional(&mut self) -> Result<Option<f64>, DecodeError> {
+    pub(crate) fn optional(&mut self) -> Result<Option<f64>, DecodeError> {
         let present = self.u8()?;
         let v = self.f64()?;
         match present {
@@ -123,7 +185,7 @@ impl<'a> Decoder<'a> {
             _ => Err("a flag in the serialized state is neither 0 nor 1"),
         }
     }
-    fn inputs(&mut self) -> Result<Inputs, DecodeError> {
+    pub(crate) fn inputs(&mut self) -> Result<Inputs, DecodeError> {
         Ok(Inputs { force: self.vector3()?, omega_s: self.f64()? })
     }
 }
@@ -133,44 +195,12 @@ impl FmuState {
     pub fn serialize(&self) -> Vec<u8> {
         let mut payload = Encoder(Vec::with_capacity(512));
         self.encode(&mut payload);
-        let mut out = Encoder(Vec::with_capacity(payload.0.len() + 64));
-        out.0.extend_from_slice(MAGIC);
-        out.0.extend_from_slice(&LAYOUT_VERSION.to_le_bytes());
-        out.0.extend_from_slice(&(GUID.len() as u32).to_le_bytes());
-        out.0.extend_from_slice(GUID.as_bytes());
-        out.u64(payload.0.len() as u64);
-        out.0.extend_from_slice(&payload.0);
-        let crc = crc32fast::hash(&out.0);
-        out.0.extend_from_slice(&crc.to_le_bytes());
-        out.0
+        frame(GUID, &payload.0)
     }
 
     /// Reads a serialized state, refusing anything that is not exactly one of ours.
     pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
-        if bytes.len() < MAGIC.len() + 4 + 4 {
-            return Err("the serialized state is truncated");
-        }
-        if &bytes[..8] != MAGIC {
-            return Err("the bytes are not a serialized state of this FMU (bad magic)");
-        }
-        let (body, crc) = bytes.split_at(bytes.len() - 4);
-        let mut d = Decoder { bytes: &bytes[8..] };
-        let version = u32::from_le_bytes(d.array()?);
-        if version != LAYOUT_VERSION {
-            return Err("the serialized state has another layout version");
-        }
-        let guid_len = u32::from_le_bytes(d.array()?) as usize;
-        if d.take(guid_len)? != GUID.as_bytes() {
-            return Err("the serialized state comes from an FMU with another GUID");
-        }
-        let payload_len = d.usize()?;
-        if d.bytes.len() != payload_len.checked_add(4).ok_or("the payload length is out of range")? {
-            return Err("the serialized state has the wrong length (truncated or padded)");
-        }
-        if crc32fast::hash(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
-            return Err("the serialized state fails its checksum (corrupted)");
-        }
-        let mut payload = Decoder { bytes: &d.bytes[..payload_len] };
+        let mut payload = Decoder { bytes: unframe(GUID, bytes)? };
         let state = Self::decode(&mut payload)?;
         if !payload.bytes.is_empty() {
             return Err("the serialized state has trailing bytes");
@@ -198,6 +228,7 @@ impl FmuState {
         e.f64(c.rk4_step);
         e.f64(c.max_step);
         e.optional(c.tolerance);
+        e.f64(c.default_tolerance);
         e.f64(c.start_time);
         e.optional(c.stop_time);
         e.inputs(&self.inputs);
@@ -302,6 +333,7 @@ impl FmuState {
             rk4_step: d.f64()?,
             max_step: d.f64()?,
             tolerance: d.optional()?,
+            default_tolerance: d.f64()?,
             start_time: d.f64()?,
             stop_time: d.optional()?,
         };

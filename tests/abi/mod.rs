@@ -11,7 +11,7 @@ use std::sync::{Mutex, OnceLock};
 
 use fmi_sys::fmi2::*;
 use libloading::Library;
-use sabb::fmi::variables::{Kind, VARIABLES};
+use sabb::fmi::variables::{element, Kind, VariableInfo, VARIABLES};
 
 pub const OK: fmi2Status = fmi2Status_fmi2OK;
 pub const DISCARD: fmi2Status = fmi2Status_fmi2Discard;
@@ -83,26 +83,60 @@ api! {
     fmi2GetStringStatus: fmi2GetStringStatusTYPE,
 }
 
-fn extract(fmu: &std::path::Path, dir: &std::path::Path) -> PathBuf {
+/// One of the two FMUs: its identifier, GUID and variable table.
+pub struct Model {
+    pub identifier: &'static str,
+    pub guid: &'static str,
+    pub variables: &'static [VariableInfo],
+}
+
+pub static SABB: Model =
+    Model { identifier: "sabb", guid: sabb::fmi::variables::GUID, variables: sabb::fmi::variables::VARIABLES };
+pub static ELEMENT: Model = Model { identifier: "sabb_element", guid: element::GUID, variables: element::VARIABLES };
+
+impl Model {
+    pub fn vr(&self, name: &str) -> u32 {
+        self.variables
+            .iter()
+            .find(|v| v.name == name)
+            .unwrap_or_else(|| panic!("{} has no variable {name}", self.identifier))
+            .vr
+    }
+
+    pub fn variable(&self, name: &str) -> &'static VariableInfo {
+        &self.variables[self.vr(name) as usize]
+    }
+}
+
+fn extract(fmu: &std::path::Path, identifier: &str, dir: &std::path::Path) -> PathBuf {
     let mut archive = zip::ZipArchive::new(std::fs::File::open(fmu).expect("open the FMU")).expect("read the FMU");
-    let mut entry = archive.by_name("binaries/linux64/sabb.so").expect("binaries/linux64/sabb.so in the FMU");
+    let name = format!("binaries/linux64/{identifier}.so");
+    let mut entry = archive.by_name(&name).unwrap_or_else(|_| panic!("{name} in the FMU"));
     std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("sabb.so");
+    let path = dir.join(format!("{identifier}.so"));
     let mut out = std::fs::File::create(&path).unwrap();
     std::io::copy(&mut entry, &mut out).unwrap();
     path
 }
 
-/// The packaged FMU's functions, loaded once per test process.
+fn load_packaged(identifier: &str) -> Api {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let fmu = root.join(format!("target/fmu/{identifier}.fmu"));
+    assert!(fmu.exists(), "{} is missing: run `cargo run --release -p fmu-packaging`", fmu.display());
+    let dir = std::env::temp_dir().join(format!("sabb-abi-tests-{}", std::process::id()));
+    Api::load(&extract(&fmu, identifier, &dir))
+}
+
+/// The packaged sabb.fmu's functions, loaded once per test process.
 pub fn api() -> &'static Api {
     static API: OnceLock<Api> = OnceLock::new();
-    API.get_or_init(|| {
-        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-        let fmu = root.join("target/fmu/sabb.fmu");
-        assert!(fmu.exists(), "{} is missing: run `cargo run --release -p fmu-packaging`", fmu.display());
-        let dir = std::env::temp_dir().join(format!("sabb-abi-tests-{}", std::process::id()));
-        Api::load(&extract(&fmu, &dir))
-    })
+    API.get_or_init(|| load_packaged("sabb"))
+}
+
+/// The packaged sabb_element.fmu's functions, loaded once per test process.
+pub fn element_api() -> &'static Api {
+    static API: OnceLock<Api> = OnceLock::new();
+    API.get_or_init(|| load_packaged("sabb_element"))
 }
 
 /// Loads a shared library built with the test-only `panic-injection` feature.
@@ -163,6 +197,7 @@ pub struct Fmu {
     pub api: &'static Api,
     pub c: fmi2Component,
     pub log: Box<Log>,
+    pub model: &'static Model,
 }
 
 impl Fmu {
@@ -170,15 +205,25 @@ impl Fmu {
         Self::with_api(api(), name)
     }
 
+    /// An instance of sabb_element.fmu.
+    pub fn element(name: &str) -> Self {
+        Self::of(element_api(), &ELEMENT, name)
+    }
+
     pub fn with_api(api: &'static Api, name: &str) -> Self {
+        Self::of(api, &SABB, name)
+    }
+
+    pub fn of(api: &'static Api, model: &'static Model, name: &str) -> Self {
         let log = Box::<Log>::default();
         let functions = callbacks(&log);
         let name = CString::new(name).unwrap();
+        let guid = CString::new(model.guid).unwrap();
         let c = unsafe {
             (api.fmi2Instantiate)(
                 name.as_ptr(),
                 fmi2Type_fmi2CoSimulation,
-                guid().as_ptr(),
+                guid.as_ptr(),
                 std::ptr::null(),
                 &functions,
                 0,
@@ -186,7 +231,7 @@ impl Fmu {
             )
         };
         assert!(!c.is_null(), "fmi2Instantiate returned NULL");
-        Self { api, c, log }
+        Self { api, c, log, model }
     }
 
     /// The messages logged since the last call, emptied.
@@ -220,7 +265,7 @@ impl Fmu {
     pub fn set(&self, pairs: &[(&str, f64)]) -> fmi2Status {
         let mut status = OK;
         for (name, value) in pairs {
-            let v = VARIABLES.iter().find(|v| v.name == *name).unwrap();
+            let v = self.model.variable(name);
             let s = match v.kind {
                 Kind::Real => unsafe { (self.api.fmi2SetReal)(self.c, &v.vr, 1, value) },
                 Kind::Integer => {
@@ -234,7 +279,7 @@ impl Fmu {
     }
 
     pub fn get(&self, names: &[&str]) -> (fmi2Status, Vec<f64>) {
-        let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+        let vrs: Vec<u32> = names.iter().map(|n| self.model.vr(n)).collect();
         let mut values = vec![f64::NAN; vrs.len()];
         let s = unsafe { (self.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
         (s, values)

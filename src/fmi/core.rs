@@ -1,0 +1,483 @@
+//! What every FMU of this crate shares in its FMI 2.0 layer: the co-simulation state
+//! machine and its masks, statuses, logging by category, and the calls whose behaviour
+//! does not depend on the model (debug logging, status queries, cancel, terminate).
+//! Each model's instance ([`super::instance::Instance`] for sabb,
+//! [`super::element::ElementInstance`] for sabb_element) holds a [`Core`] and
+//! implements [`FmuInstance`], the one interface the ABI (abi.rs) drives.
+
+use crate::bearing::{BearingError, BearingParams};
+
+use super::state::SavedState;
+use super::variables::{Causality, Kind, VariableInfo, LOG_CATEGORIES};
+
+/// The states of the FMI 2.0 co-simulation state machine (standard §4.2.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Phase {
+    Instantiated = 0,
+    InitializationMode = 1,
+    StepComplete = 2,
+    StepFailed = 3,
+    Terminated = 4,
+    Error = 5,
+    Fatal = 6,
+}
+
+impl Phase {
+    pub(crate) const fn bit(self) -> u32 {
+        1 << self as u8
+    }
+
+    pub fn from_code(code: u8) -> Option<Self> {
+        use Phase::*;
+        [Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error, Fatal]
+            .get(code as usize)
+            .copied()
+    }
+}
+
+/// Where each function may be called (the standard's table in §4.2.4).
+pub mod mask {
+    use super::Phase::*;
+    pub const ANY_BUT_FATAL: u32 = Instantiated.bit()
+        | InitializationMode.bit()
+        | StepComplete.bit()
+        | StepFailed.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const SETUP_EXPERIMENT: u32 = Instantiated.bit();
+    pub const ENTER_INITIALIZATION_MODE: u32 = Instantiated.bit();
+    pub const EXIT_INITIALIZATION_MODE: u32 = InitializationMode.bit();
+    pub const TERMINATE: u32 = StepComplete.bit() | StepFailed.bit();
+    pub const RESET: u32 = ANY_BUT_FATAL;
+    pub const GET: u32 =
+        InitializationMode.bit() | StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
+    pub const SET_REAL: u32 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
+    pub const SET_OTHER: u32 = SET_REAL;
+    pub const FMU_STATE: u32 = ANY_BUT_FATAL;
+    pub const SET_INPUT_DERIVATIVES: u32 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
+    pub const GET_OUTPUT_DERIVATIVES: u32 = StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
+    /// fmi2GetDirectionalDerivative: the standard's table allows it wherever the
+    /// getters are, but in the instantiated state.
+    pub const GET_DIRECTIONAL_DERIVATIVE: u32 = super::mask::GET;
+    pub const DO_STEP: u32 = StepComplete.bit();
+    /// fmi2CancelStep is allowed only while a step is pending; these FMUs never return fmi2Pending.
+    pub const CANCEL_STEP: u32 = 0;
+    pub const GET_STATUS: u32 = StepComplete.bit() | StepFailed.bit() | Terminated.bit();
+}
+
+/// An fmi2Status, as the safe layer sees it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Status {
+    Ok,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+}
+
+/// Where log messages go: (status, category, message).
+pub type Logger = Box<dyn Fn(Status, &str, &str)>;
+
+/// What `fmi2GetStatus`-family calls may ask for (fmi2StatusKind).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StatusKind {
+    DoStepStatus,
+    PendingStatus,
+    LastSuccessfulTime,
+    Terminated,
+}
+
+/// A refusal: the status to return and what to tell the user.
+pub(crate) struct Refusal {
+    pub status: Status,
+    pub message: String,
+}
+
+pub(crate) fn refuse(message: impl Into<String>) -> Refusal {
+    Refusal { status: Status::Error, message: message.into() }
+}
+
+pub(crate) type Outcome = Result<Status, Refusal>;
+
+/// The parts of an instance that do not depend on the model.
+pub struct Core {
+    name: String,
+    logger: Logger,
+    logging_on: bool,
+    categories: [bool; 6],
+    pub(crate) phase: Phase,
+    pub(crate) last_successful_time: f64,
+    pub(crate) last_step_status: Status,
+}
+
+/// An instance that holds a [`Core`]: what [`guarded`] needs.
+pub(crate) trait HasCore {
+    fn core(&mut self) -> &mut Core;
+}
+
+/// Runs `body` if `function` is allowed in the current phase, and turns a refusal into
+/// a logged status: an error puts the instance into the error state, fatal into fatal.
+pub(crate) fn guarded<T: HasCore>(
+    this: &mut T,
+    function: &str,
+    allowed: u32,
+    body: impl FnOnce(&mut T) -> Outcome,
+) -> Status {
+    let phase = this.core().phase;
+    if phase.bit() & allowed == 0 {
+        return this.core().fail(function, &format!("not allowed in the {phase:?} state (illegal call sequence)"));
+    }
+    match body(this) {
+        Ok(status) => status,
+        Err(Refusal { status, message }) => this.core().refused(function, status, &message),
+    }
+}
+
+impl Core {
+    pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
+        Self {
+            name: name.to_owned(),
+            logger,
+            logging_on,
+            // Warnings and worse are reported unless switched off; events only with logging on.
+            categories: [logging_on, true, true, true, true, logging_on],
+            phase: Phase::Instantiated,
+            last_successful_time: 0.0,
+            last_step_status: Status::Ok,
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn enabled(&self, category: usize) -> bool {
+        self.categories[category] || (self.logging_on && self.categories[5])
+    }
+
+    pub(crate) fn log(&self, status: Status, message: &str) {
+        let category = match status {
+            Status::Ok => 0,
+            Status::Warning => 1,
+            Status::Discard => 2,
+            Status::Error => 3,
+            Status::Fatal => 4,
+        };
+        if self.enabled(category) {
+            (self.logger)(status, LOG_CATEGORIES[category], message);
+        }
+    }
+
+    pub(crate) fn log_event(&self, message: &str) {
+        if self.logging_on && self.enabled(0) {
+            (self.logger)(Status::Ok, LOG_CATEGORIES[0], message);
+        }
+    }
+
+    /// Logs an error and puts the instance into the error state.
+    pub fn fail(&mut self, function: &str, message: &str) -> Status {
+        self.log(Status::Error, &format!("{function}: {message}"));
+        if self.phase != Phase::Fatal {
+            self.phase = Phase::Error;
+        }
+        Status::Error
+    }
+
+    fn refused(&mut self, function: &str, status: Status, message: &str) -> Status {
+        match status {
+            Status::Error => return self.fail(function, message),
+            Status::Fatal => self.phase = Phase::Fatal,
+            _ => {}
+        }
+        self.log(status, &format!("{function}: {message}"));
+        status
+    }
+
+    /// [`guarded`] for the calls that need nothing but the core.
+    fn call(&mut self, function: &str, allowed: u32, body: impl FnOnce(&mut Self) -> Outcome) -> Status {
+        guarded(self, function, allowed, body)
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Status {
+        self.call("fmi2SetDebugLogging", mask::ANY_BUT_FATAL, |s| {
+            if categories.is_empty() {
+                // All debug messages on, or off. The messages that explain a non-OK status
+                // (warning, discard, error, fatal) are not debug output: they stay on unless
+                // a master switches their category off by name.
+                s.logging_on = on;
+                if on {
+                    s.categories = [true; 6];
+                } else {
+                    s.categories[0] = false;
+                    s.categories[5] = false;
+                }
+                return Ok(Status::Ok);
+            }
+            let mut indices = [false; 6];
+            for name in categories {
+                match LOG_CATEGORIES.iter().position(|c| c == name) {
+                    Some(i) => indices[i] = true,
+                    None => {
+                        return Err(refuse(format!(
+                            "unknown log category \"{name}\"; the categories are {}",
+                            LOG_CATEGORIES.join(", ")
+                        )))
+                    }
+                }
+            }
+            s.logging_on = on || s.logging_on;
+            for (i, chosen) in indices.iter().enumerate() {
+                if *chosen {
+                    s.categories[i] = on;
+                }
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    pub fn terminate(&mut self) -> Status {
+        self.call("fmi2Terminate", mask::TERMINATE, |s| {
+            s.phase = Phase::Terminated;
+            Ok(Status::Ok)
+        })
+    }
+
+    pub fn cancel_step(&mut self) -> Status {
+        self.call("fmi2CancelStep", mask::CANCEL_STEP, |_| Ok(Status::Ok))
+    }
+
+    pub fn get_status(&mut self, kind: StatusKind) -> (Status, Status) {
+        let mut value = Status::Ok;
+        let status = self.call("fmi2GetStatus", mask::GET_STATUS, |s| match kind {
+            StatusKind::DoStepStatus => {
+                value = s.last_step_status;
+                Ok(Status::Ok)
+            }
+            _ => Err(Refusal {
+                status: Status::Discard,
+                message: format!("status kind {kind:?} has no fmi2Status value"),
+            }),
+        });
+        (status, value)
+    }
+
+    pub fn get_real_status(&mut self, kind: StatusKind) -> (Status, f64) {
+        let mut value = 0.0;
+        let status = self.call("fmi2GetRealStatus", mask::GET_STATUS, |s| match kind {
+            StatusKind::LastSuccessfulTime => {
+                value = s.last_successful_time;
+                Ok(Status::Ok)
+            }
+            _ => Err(Refusal { status: Status::Discard, message: format!("status kind {kind:?} has no Real value") }),
+        });
+        (status, value)
+    }
+
+    pub fn get_boolean_status(&mut self, kind: StatusKind) -> (Status, bool) {
+        let status = self.call("fmi2GetBooleanStatus", mask::GET_STATUS, |_| match kind {
+            StatusKind::Terminated => Ok(Status::Ok),
+            _ => {
+                Err(Refusal { status: Status::Discard, message: format!("status kind {kind:?} has no Boolean value") })
+            }
+        });
+        (status, false)
+    }
+
+    /// For status kinds with no value of the asked type (fmi2GetIntegerStatus, fmi2GetStringStatus).
+    pub fn get_unavailable_status(&mut self, function: &str, kind: StatusKind) -> Status {
+        self.call(function, mask::GET_STATUS, |_| {
+            Err(Refusal { status: Status::Discard, message: format!("status kind {kind:?} has no value of this type") })
+        })
+    }
+
+    /// These FMUs have no Boolean or String variables: any value reference is refused.
+    pub fn get_or_set_other(
+        &mut self,
+        function: &str,
+        allowed: u32,
+        kind: &str,
+        vrs: &[u32],
+        lookup: fn(u32) -> Option<&'static VariableInfo>,
+    ) -> Status {
+        self.call(function, allowed, |_| match vrs.first() {
+            None => Ok(Status::Ok),
+            Some(&r) => Err(match lookup(r) {
+                Some(v) => refuse(format!("value reference {r} ({}) is of type {:?}, not {kind}", v.name, v.kind)),
+                None => refuse(format!("unknown value reference {r}; this FMU has no {kind} variables")),
+            }),
+        })
+    }
+
+    /// The checks of fmi2SerializedFMUstateSize and fmi2SerializeFMUstate.
+    pub fn serialize_check(&mut self, function: &str) -> Status {
+        self.call(function, mask::FMU_STATE, |_| Ok(Status::Ok))
+    }
+}
+
+impl HasCore for Core {
+    fn core(&mut self) -> &mut Core {
+        self
+    }
+}
+
+/// The variable `vr` of `table`, if it is of type `kind`.
+pub(crate) fn variable(
+    lookup: fn(u32) -> Option<&'static VariableInfo>,
+    vr: u32,
+    kind: Kind,
+) -> Result<&'static VariableInfo, Refusal> {
+    let v = lookup(vr).ok_or_else(|| refuse(format!("unknown value reference {vr}")))?;
+    if v.kind != kind {
+        return Err(refuse(format!("value reference {vr} ({}) is of type {:?}, not {kind:?}", v.name, v.kind)));
+    }
+    Ok(v)
+}
+
+/// The model-specific calls of the FMI 2.0 co-simulation interface, one implementation
+/// per FMU; the ABI drives instances through this alone.
+pub trait FmuInstance {
+    fn core_mut(&mut self) -> &mut Core;
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status;
+    fn enter_initialization_mode(&mut self) -> Status;
+    fn exit_initialization_mode(&mut self) -> Status;
+    fn reset(&mut self) -> Status;
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status;
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status;
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status;
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status;
+    fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status;
+    fn get_real_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> Status;
+    fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64])
+        -> Status;
+    fn do_step(&mut self, tc: f64, h: f64) -> Status;
+    fn get_fmu_state(&mut self) -> Result<SavedState, Status>;
+    fn set_fmu_state(&mut self, state: &SavedState) -> Status;
+    fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status>;
+    /// The variable table, for the calls on types this FMU does not have.
+    fn lookup(&self) -> fn(u32) -> Option<&'static VariableInfo>;
+    #[cfg(feature = "panic-injection")]
+    fn inject_panic(&mut self);
+}
+
+// ------------------------------------------------------------- argument checks
+// The checks every FMU makes the same way, each returning the refusal with the
+// variable, the value and what is allowed.
+
+/// Relative tolerance on communication points: masters accumulate time differently.
+pub(crate) const TIME_EPSILON: f64 = 1e-9;
+
+/// The arguments of fmi2SetupExperiment: the tolerance to use (one outside
+/// [1e-12, 0.1] is replaced by `fallback`, or clamped, with the warning returned) and
+/// the times, which must be finite and ordered.
+pub(crate) fn check_experiment(
+    tolerance: Option<f64>,
+    start: f64,
+    stop: Option<f64>,
+    fallback: f64,
+) -> Result<(Option<f64>, Option<String>), Refusal> {
+    let mut warning = None;
+    let mut tolerance = tolerance;
+    if let Some(tol) = tolerance {
+        if tol.is_nan() {
+            return Err(refuse("tolerance = NaN is not allowed: it must be a number in (0, 0.1]"));
+        }
+        // A tolerance the integrator cannot use is adjusted, not fatal to the run.
+        let usable = if tol > 0.0 { tol.clamp(1e-12, 0.1) } else { fallback };
+        if usable != tol {
+            warning = Some(format!("fmi2SetupExperiment: tolerance = {tol:e} is outside [1e-12, 0.1]; using {usable:e}"));
+            tolerance = Some(usable);
+        }
+    }
+    if !start.is_finite() {
+        return Err(refuse(format!("startTime = {start} is not allowed: it must be finite")));
+    }
+    if let Some(stop) = stop {
+        if !(stop.is_finite() && stop >= start) {
+            return Err(refuse(format!("stopTime = {stop} is not allowed: it must be finite and >= startTime = {start}")));
+        }
+    }
+    Ok((tolerance, warning))
+}
+
+/// The arguments of fmi2DoStep for an FMU at time `t`: the end of the step.
+pub(crate) fn check_step(t: f64, tc: f64, h: f64, stop: Option<f64>) -> Result<f64, Refusal> {
+    if !tc.is_finite() {
+        return Err(refuse(format!("currentCommunicationPoint = {tc} is not allowed: it must be finite")));
+    }
+    if !(h.is_finite() && h > 0.0) {
+        return Err(refuse(format!("communicationStepSize = {h} is not allowed: it must be finite and > 0")));
+    }
+    if (tc - t).abs() > TIME_EPSILON * t.abs().max(h) {
+        return Err(refuse(format!(
+            "currentCommunicationPoint = {tc} is not the FMU's time {t}: steps must follow one another"
+        )));
+    }
+    let t_end = tc + h;
+    if let Some(stop) = stop {
+        if t_end > stop + TIME_EPSILON * stop.abs().max(h) {
+            return Err(refuse(format!("the step to t = {t_end} goes past stopTime = {stop}")));
+        }
+    }
+    Ok(t_end)
+}
+
+/// Whether `v` may be set to `value` in `phase`: not an output, a parameter only before
+/// the end of initialization, and within its declared range.
+pub(crate) fn check_settable(phase: Phase, v: &VariableInfo, value: f64) -> Result<(), Refusal> {
+    match v.causality {
+        Causality::Output => return Err(refuse(format!("{} is an output and cannot be set", v.name))),
+        Causality::Parameter if phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) == 0 => {
+            return Err(refuse(format!(
+                "{} is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
+                v.name
+            )))
+        }
+        _ => {}
+    }
+    let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
+    if !value.is_finite() || value < min || value > max {
+        let unit = if v.unit.is_empty() { String::new() } else { format!(" {}", v.unit) };
+        return Err(refuse(format!(
+            "{} = {value} is not allowed: {} must be finite and in [{min}, {max}]{unit}",
+            v.name, v.name
+        )));
+    }
+    Ok(())
+}
+
+/// One entry of fmi2SetRealInputDerivatives: an input, order 1, a finite rate.
+pub(crate) fn check_input_derivative(v: &VariableInfo, order: i32, value: f64) -> Result<(), Refusal> {
+    if v.causality != Causality::Input {
+        return Err(refuse(format!("{} is not an input: only inputs have input derivatives", v.name)));
+    }
+    if order != 1 {
+        return Err(refuse(format!(
+            "order = {order} for {} is not allowed: this FMU interpolates inputs linearly (order 1 only)",
+            v.name
+        )));
+    }
+    if !value.is_finite() || value.abs() > 1e12 {
+        return Err(refuse(format!("d{}/dt = {value} is not allowed: it must be finite and in [-1e12, 1e12]", v.name)));
+    }
+    Ok(())
+}
+
+/// One entry of fmi2GetRealOutputDerivatives: an output, order 1.
+pub(crate) fn check_output_derivative(v: &VariableInfo, order: i32) -> Result<(), Refusal> {
+    if v.causality != Causality::Output {
+        return Err(refuse(format!("{} is not an output", v.name)));
+    }
+    if order != 1 {
+        return Err(refuse(format!("order = {order} for {} is not allowed: maxOutputDerivativeOrder is 1", v.name)));
+    }
+    Ok(())
+}
+
+/// The refusal when `params` fail validation because of the variable `name`.
+pub(crate) fn physics_refuses(params: &BearingParams, name: &str) -> Result<(), Refusal> {
+    match params.validate() {
+        Err(e @ BearingError::InvalidValue { name: n, .. }) if n == name => Err(refuse(e.to_string())),
+        _ => Ok(()),
+    }
+}

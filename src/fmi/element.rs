@@ -1,0 +1,619 @@
+//! One instance of the force element, sabb_element.fmu: the journal's motion in, the
+//! bearing force and its exact partial derivatives out ([`crate::bearing::element`]).
+//! Its only state is the shaft angle θ_s = θ0_s + ∫ω_s dt, advanced exactly over a
+//! step, also along a speed ramp given by the input derivative of ω_s.
+
+use nalgebra::Vector3;
+
+use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForces};
+
+use super::core::{
+    check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded, mask,
+    physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal, Status,
+};
+use super::state::{frame, unframe, DecodeError, Decoder, Encoder, SavedState};
+use super::variables::element::{lookup, vr, GUID};
+use super::variables::{Causality, Kind, VariableInfo};
+
+/// The element's seven inputs, in the order of their value references.
+pub const INPUTS: usize = 7;
+
+/// Step of the central difference for output derivatives and for the directional
+/// derivatives of the stiffness outputs, relative to the input scales below.
+const DIFFERENCE_STEP: f64 = 1e-4;
+/// Scales of δ (m), v (m/s) and ω_s (rad/s) for those differences.
+const INPUT_SCALES: [f64; INPUTS] = [1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3, 1.0];
+
+/// Everything that makes up an element instance's state (fmi2GetFMUstate).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ElementState {
+    pub phase: Phase,
+    pub params: BearingParams,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+    /// (δx, δy, δz, vx, vy, vz, ω_s) and their rates.
+    pub inputs: [f64; INPUTS],
+    pub rates: [f64; INPUTS],
+    pub time: f64,
+    pub theta_s: f64,
+    pub last_successful_time: f64,
+}
+
+/// What the element computes at the current inputs, kept until they change.
+#[derive(Clone, Copy, Debug)]
+struct Evaluated {
+    forces: ElementForces,
+    summary: Option<ContactSummary>,
+}
+
+/// One instance of sabb_element.fmu.
+pub struct ElementInstance {
+    core: Core,
+    params: BearingParams,
+    start_time: f64,
+    stop_time: Option<f64>,
+    inputs: [f64; INPUTS],
+    rates: [f64; INPUTS],
+    time: f64,
+    theta_s: f64,
+    /// Built from the parameters when first needed after they change.
+    bearing: Option<Bearing>,
+    evaluated: Option<Evaluated>,
+    #[cfg(feature = "panic-injection")]
+    panic_in_next_step: bool,
+}
+
+fn displacement(u: &[f64; INPUTS]) -> Vector3<f64> {
+    Vector3::new(u[0], u[1], u[2])
+}
+
+fn velocity(u: &[f64; INPUTS]) -> Vector3<f64> {
+    Vector3::new(u[3], u[4], u[5])
+}
+
+impl HasCore for ElementInstance {
+    fn core(&mut self) -> &mut Core {
+        &mut self.core
+    }
+}
+
+impl ElementInstance {
+    pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
+        let params = BearingParams::default();
+        let instance = Self {
+            core: Core::new(name, logger, logging_on),
+            theta_s: params.theta0_s,
+            params,
+            start_time: 0.0,
+            stop_time: None,
+            inputs: Self::start_inputs(),
+            rates: [0.0; INPUTS],
+            time: 0.0,
+            bearing: None,
+            evaluated: None,
+            #[cfg(feature = "panic-injection")]
+            panic_in_next_step: false,
+        };
+        instance.core.log_event("fmi2Instantiate: force element created (co-simulation)");
+        instance
+    }
+
+    fn start_inputs() -> [f64; INPUTS] {
+        let mut u = [0.0; INPUTS];
+        for (i, v) in lookup_inputs().enumerate() {
+            u[i] = v.start.unwrap_or(0.0);
+        }
+        u
+    }
+
+    fn call(&mut self, function: &str, allowed: u32, body: impl FnOnce(&mut Self) -> Outcome) -> Status {
+        guarded(self, function, allowed, body)
+    }
+
+    fn bearing(&mut self) -> &Bearing {
+        self.bearing.get_or_insert_with(|| Bearing::new(self.params.clone()))
+    }
+
+    /// θ_s now: θ0_s until initialization ends.
+    fn shaft_angle(&self) -> f64 {
+        match self.core.phase {
+            Phase::Instantiated | Phase::InitializationMode => self.params.theta0_s,
+            _ => self.theta_s,
+        }
+    }
+
+    fn forget_outputs(&mut self) {
+        self.evaluated = None;
+    }
+
+    fn evaluated(&mut self) -> &mut Evaluated {
+        if self.evaluated.is_none() {
+            let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
+            let forces = self.bearing().element_forces(&q, &v, theta);
+            self.evaluated = Some(Evaluated { forces, summary: None });
+        }
+        self.evaluated.as_mut().expect("just evaluated")
+    }
+
+    fn summary(&mut self) -> ContactSummary {
+        if let Some(s) = self.evaluated().summary {
+            return s;
+        }
+        let (q, theta) = (displacement(&self.inputs), self.shaft_angle());
+        let s = self.bearing().contact_summary(&q, theta);
+        self.evaluated().summary = Some(s);
+        s
+    }
+
+    /// The Real output `r` at inputs `u` and shaft angle θ_s, from scratch: what the
+    /// central differences evaluate.
+    fn output_at(bearing: &Bearing, u: &[f64; INPUTS], theta: f64, r: u32) -> f64 {
+        let (q, v) = (displacement(u), velocity(u));
+        let e = bearing.element_forces(&q, &v, theta);
+        Self::force_output(&e, r)
+            .or_else(|| match r {
+                vr::THETA_S => Some(theta),
+                vr::OMEGA_C => Some(bearing.cage_speed(u[6])),
+                vr::Q_MAX => Some(bearing.contact_summary(&q, theta).max_load),
+                _ => None,
+            })
+            .unwrap_or(f64::NAN)
+    }
+
+    /// The outputs that come from [`ElementForces`] alone.
+    fn force_output(e: &ElementForces, r: u32) -> Option<f64> {
+        let i = |first: u32| (r - first) as usize;
+        Some(match r {
+            vr::FB_X..=vr::FB_Z => e.restoring_force[i(vr::FB_X)],
+            vr::FT_X..=vr::FT_Z => e.transmitted_force[i(vr::FT_X)],
+            vr::KT_XX..=vr::KT_ZZ => e.stiffness[(i(vr::KT_XX) / 3, i(vr::KT_XX) % 3)],
+            vr::CT_XX..=vr::CT_ZZ => {
+                let (row, column) = (i(vr::CT_XX) / 3, i(vr::CT_XX) % 3);
+                if row == column {
+                    e.damping[row]
+                } else {
+                    0.0
+                }
+            }
+            _ => return None,
+        })
+    }
+
+    fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
+        variable(lookup, vr, kind)
+    }
+
+    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
+        if let Some(value) = self.params.get(v.name) {
+            return Ok(value);
+        }
+        let r = v.vr;
+        if (r as usize) < INPUTS {
+            return Ok(self.inputs[r as usize]);
+        }
+        if let Some(value) = Self::force_output(&self.evaluated().forces, r) {
+            return Ok(value);
+        }
+        Ok(match r {
+            vr::THETA_S => self.shaft_angle(),
+            vr::OMEGA_C => {
+                let omega = self.inputs[vr::OMEGA_S as usize];
+                self.bearing().cage_speed(omega)
+            }
+            vr::Q_MAX => self.summary().max_load,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
+        })
+    }
+
+    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
+        if let Some(value) = self.params.get(v.name) {
+            return Ok(value as i32);
+        }
+        Ok(match v.vr {
+            vr::N_LOADED_1 => self.summary().loaded_balls[0] as i32,
+            vr::N_LOADED_2 => self.summary().loaded_balls[1] as i32,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
+        })
+    }
+
+    /// Sets inputs and parameters; all or nothing.
+    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let (mut params, mut inputs, mut rates) = (self.params.clone(), self.inputs, self.rates);
+        let mut parameters_changed = false;
+        for (r, value) in pairs {
+            let v = Self::variable(r, kind)?;
+            check_settable(self.core.phase, v, value)?;
+            if v.causality == Causality::Input {
+                // Setting an input's value resets its derivative.
+                (inputs[r as usize], rates[r as usize]) = (value, 0.0);
+            } else {
+                let known = params.set(v.name, value);
+                debug_assert!(known, "every parameter of the element is a bearing parameter");
+                parameters_changed = true;
+                physics_refuses(&params, v.name)?;
+            }
+        }
+        if parameters_changed {
+            self.bearing = None;
+            self.params = params;
+        }
+        if parameters_changed || inputs != self.inputs {
+            self.forget_outputs();
+        }
+        (self.inputs, self.rates) = (inputs, rates);
+        Ok(Status::Ok)
+    }
+
+    /// dy/dt of output `r` along the inputs' rates and θ_s' = ω_s, exactly where it is
+    /// known, else by a central difference along that trajectory.
+    fn output_derivative(&mut self, r: u32) -> f64 {
+        let omega = self.inputs[vr::OMEGA_S as usize];
+        match r {
+            vr::THETA_S => return omega,
+            vr::OMEGA_C => {
+                let rate = self.rates[vr::OMEGA_S as usize];
+                return self.bearing().cage_speed(rate);
+            }
+            _ => {}
+        }
+        let (u, rates, theta) = (self.inputs, self.rates, self.shaft_angle());
+        let at = |bearing: &Bearing, dt: f64| {
+            let mut shifted = u;
+            for i in 0..INPUTS {
+                shifted[i] += rates[i] * dt;
+            }
+            Self::output_at(bearing, &shifted, theta + omega * dt, r)
+        };
+        let dt = 1e-7;
+        let bearing = self.bearing();
+        (at(bearing, dt) - at(bearing, -dt)) / (2.0 * dt)
+    }
+
+    /// Σ_k ∂y/∂u_k·s_k for the Real output `r` and the seed `s` over the inputs: exact for
+    /// the forces, ω_c and θ_s; a central difference along `s` for the stiffness and
+    /// damping outputs and Q_max.
+    fn directional_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
+        let (dq, dv) = (displacement(seed), velocity(seed));
+        let dw = seed[vr::OMEGA_S as usize];
+        let e = self.evaluated().forces;
+        match r {
+            vr::FB_X..=vr::FB_Z => (e.restoring_stiffness * dq)[(r - vr::FB_X) as usize],
+            vr::FT_X..=vr::FT_Z => {
+                let k = (r - vr::FT_X) as usize;
+                (e.stiffness * dq)[k] + e.damping[k] * dv[k]
+            }
+            vr::THETA_S => 0.0,
+            vr::OMEGA_C => self.bearing().cage_speed(dw),
+            _ => {
+                let size = (0..INPUTS).map(|i| seed[i].abs() / INPUT_SCALES[i]).fold(0.0, f64::max);
+                if size == 0.0 {
+                    return 0.0;
+                }
+                let eps = DIFFERENCE_STEP / size;
+                let (u, theta) = (self.inputs, self.shaft_angle());
+                let at = |bearing: &Bearing, sign: f64| {
+                    let mut shifted = u;
+                    for i in 0..INPUTS {
+                        shifted[i] += sign * eps * seed[i];
+                    }
+                    Self::output_at(bearing, &shifted, theta, r)
+                };
+                let bearing = self.bearing();
+                (at(bearing, 1.0) - at(bearing, -1.0)) / (2.0 * eps)
+            }
+        }
+    }
+
+    fn state(&self) -> ElementState {
+        ElementState {
+            phase: self.core.phase,
+            params: self.params.clone(),
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            inputs: self.inputs,
+            rates: self.rates,
+            time: self.time,
+            theta_s: self.theta_s,
+            last_successful_time: self.core.last_successful_time,
+        }
+    }
+
+    /// A state that came from bytes must be one this FMU could have produced.
+    fn check_restorable(state: &ElementState) -> Result<(), Refusal> {
+        let bad = |what: &str| Err(refuse(format!("the FMU state is not valid: {what}")));
+        if state.phase == Phase::Fatal {
+            return bad("it was captured in the fatal state");
+        }
+        if let Err(e) = state.params.validate() {
+            return Err(refuse(format!("the FMU state is not valid: {e}")));
+        }
+        let finite = state.inputs.iter().chain(&state.rates).all(|x| x.is_finite())
+            && [state.start_time, state.time, state.theta_s, state.last_successful_time].iter().all(|x| x.is_finite());
+        if !finite {
+            return bad("non-finite inputs, time or angle");
+        }
+        Ok(())
+    }
+}
+
+/// The inputs of the element's table, in value-reference order.
+fn lookup_inputs() -> impl Iterator<Item = &'static VariableInfo> {
+    (0..INPUTS as u32).filter_map(lookup).filter(|v| v.causality == Causality::Input)
+}
+
+impl FmuInstance for ElementInstance {
+    fn core_mut(&mut self) -> &mut Core {
+        &mut self.core
+    }
+
+    fn lookup(&self) -> fn(u32) -> Option<&'static VariableInfo> {
+        lookup
+    }
+
+    #[cfg(feature = "panic-injection")]
+    fn inject_panic(&mut self) {
+        self.panic_in_next_step = true;
+    }
+
+    /// The element has no integrator: a tolerance is accepted and has no effect.
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+        self.call("fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |s| {
+            check_experiment(tolerance, start, stop, 1e-7)?;
+            (s.start_time, s.stop_time, s.time) = (start, stop, start);
+            Ok(Status::Ok)
+        })
+    }
+
+    fn enter_initialization_mode(&mut self) -> Status {
+        self.call("fmi2EnterInitializationMode", mask::ENTER_INITIALIZATION_MODE, |s| {
+            s.core.phase = Phase::InitializationMode;
+            s.forget_outputs();
+            Ok(Status::Ok)
+        })
+    }
+
+    fn exit_initialization_mode(&mut self) -> Status {
+        self.call("fmi2ExitInitializationMode", mask::EXIT_INITIALIZATION_MODE, |s| {
+            s.params.validate().map_err(|e| refuse(format!("cannot initialize: {e}")))?;
+            s.theta_s = s.params.theta0_s;
+            s.time = s.start_time;
+            s.core.phase = Phase::StepComplete;
+            s.core.last_successful_time = s.start_time;
+            s.core.last_step_status = Status::Ok;
+            s.forget_outputs();
+            Ok(Status::Ok)
+        })
+    }
+
+    fn reset(&mut self) -> Status {
+        self.call("fmi2Reset", mask::RESET, |s| {
+            s.core.phase = Phase::Instantiated;
+            s.params = BearingParams::default();
+            s.theta_s = s.params.theta0_s;
+            (s.start_time, s.stop_time, s.time) = (0.0, None, 0.0);
+            (s.inputs, s.rates) = (Self::start_inputs(), [0.0; INPUTS]);
+            s.bearing = None;
+            s.forget_outputs();
+            s.core.last_successful_time = 0.0;
+            s.core.last_step_status = Status::Ok;
+            s.core.log_event("fmi2Reset: back to the instantiated state with start values");
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
+        self.call("fmi2GetReal", mask::GET, |s| {
+            for (i, &r) in vrs.iter().enumerate() {
+                let v = Self::variable(r, Kind::Real)?;
+                values[i] = s.real_value(v)?;
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
+        self.call("fmi2GetInteger", mask::GET, |s| {
+            for (i, &r) in vrs.iter().enumerate() {
+                let v = Self::variable(r, Kind::Integer)?;
+                values[i] = s.integer_value(v)?;
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
+        self.call("fmi2SetReal", mask::SET_REAL, |s| {
+            s.set_values(vrs.iter().copied().zip(values.iter().copied()), Kind::Real)
+        })
+    }
+
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
+        self.call("fmi2SetInteger", mask::SET_OTHER, |s| {
+            s.set_values(vrs.iter().copied().zip(values.iter().map(|&n| n as f64)), Kind::Integer)
+        })
+    }
+
+    fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
+        self.call("fmi2SetRealInputDerivatives", mask::SET_INPUT_DERIVATIVES, |s| {
+            let mut rates = s.rates;
+            for i in 0..vrs.len() {
+                let v = Self::variable(vrs[i], Kind::Real)?;
+                check_input_derivative(v, orders[i], values[i])?;
+                rates[v.vr as usize] = values[i];
+            }
+            s.rates = rates;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_real_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> Status {
+        self.call("fmi2GetRealOutputDerivatives", mask::GET_OUTPUT_DERIVATIVES, |s| {
+            for i in 0..vrs.len() {
+                let v = Self::variable(vrs[i], Kind::Real)?;
+                check_output_derivative(v, orders[i])?;
+                values[i] = s.output_derivative(v.vr);
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_directional_derivative(
+        &mut self,
+        unknown: &[u32],
+        known: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Status {
+        self.call("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |s| {
+            let mut direction = [0.0; INPUTS];
+            for (&r, &ds) in known.iter().zip(seed) {
+                let v = Self::variable(r, Kind::Real)?;
+                if v.causality != Causality::Input {
+                    return Err(refuse(format!(
+                        "vKnown_ref {r} ({}) is not an input: the knowns are the inputs delta_x … omega_s",
+                        v.name
+                    )));
+                }
+                if !ds.is_finite() {
+                    return Err(refuse(format!("dvKnown = {ds} for {} is not allowed: it must be finite", v.name)));
+                }
+                direction[r as usize] += ds;
+            }
+            for &r in unknown {
+                let v = Self::variable(r, Kind::Real)?;
+                if v.causality != Causality::Output {
+                    return Err(refuse(format!(
+                        "vUnknown_ref {r} ({}) is not an output: the unknowns are the Real outputs",
+                        v.name
+                    )));
+                }
+            }
+            for (i, &r) in unknown.iter().enumerate() {
+                out[i] = s.directional_derivative(r, &direction);
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn do_step(&mut self, tc: f64, h: f64) -> Status {
+        self.call("fmi2DoStep", mask::DO_STEP, |s| {
+            #[cfg(feature = "panic-injection")]
+            if std::mem::take(&mut s.panic_in_next_step) {
+                panic!("panic injected by the test suite");
+            }
+            let t_end = check_step(s.time, tc, h, s.stop_time)?;
+            // θ_s' = ω_s(t), linear over the step: exact.
+            let (omega, rate) = (s.inputs[vr::OMEGA_S as usize], s.rates[vr::OMEGA_S as usize]);
+            let theta = s.theta_s + h * (omega + 0.5 * rate * h);
+            let mut inputs = s.inputs;
+            for i in 0..INPUTS {
+                inputs[i] += s.rates[i] * h;
+            }
+            if !(theta.is_finite() && inputs.iter().all(|x| x.is_finite())) {
+                return Err(refuse(format!("the step to t = {t_end} makes theta_s or an input non-finite")));
+            }
+            (s.theta_s, s.inputs, s.time) = (theta, inputs, t_end);
+            s.core.last_successful_time = t_end;
+            s.core.last_step_status = Status::Ok;
+            s.forget_outputs();
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
+        let mut out = None;
+        let status = self.call("fmi2GetFMUstate", mask::FMU_STATE, |s| {
+            out = Some(SavedState::Element(s.state()));
+            Ok(Status::Ok)
+        });
+        out.ok_or(status)
+    }
+
+    fn set_fmu_state(&mut self, state: &SavedState) -> Status {
+        self.call("fmi2SetFMUstate", mask::FMU_STATE, |s| {
+            let SavedState::Element(state) = state else {
+                return Err(refuse("the FMU state is not one of sabb_element's"));
+            };
+            Self::check_restorable(state)?;
+            if s.params != state.params {
+                s.bearing = None;
+            }
+            s.core.phase = state.phase;
+            s.params = state.params.clone();
+            (s.start_time, s.stop_time) = (state.start_time, state.stop_time);
+            (s.inputs, s.rates) = (state.inputs, state.rates);
+            (s.time, s.theta_s) = (state.time, state.theta_s);
+            s.core.last_successful_time = state.last_successful_time;
+            s.core.last_step_status = Status::Ok;
+            s.forget_outputs();
+            Ok(Status::Ok)
+        })
+    }
+
+    fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status> {
+        let mut out = None;
+        let status = self.call("fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
+            let state = ElementState::deserialize(bytes).map_err(refuse)?;
+            Self::check_restorable(&state)?;
+            out = Some(SavedState::Element(state));
+            Ok(Status::Ok)
+        });
+        out.ok_or(status)
+    }
+}
+
+impl ElementState {
+    /// The serialized form: the payload below inside the common frame (state.rs).
+    pub fn serialize(&self) -> Vec<u8> {
+        let mut e = Encoder(Vec::with_capacity(512));
+        e.u8(self.phase as u8);
+        encode_params(&mut e, &self.params);
+        e.f64(self.start_time);
+        e.optional(self.stop_time);
+        self.inputs.iter().chain(&self.rates).for_each(|x| e.f64(*x));
+        for x in [self.time, self.theta_s, self.last_successful_time] {
+            e.f64(x);
+        }
+        frame(GUID, &e.0)
+    }
+
+    pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let mut d = Decoder { bytes: unframe(GUID, bytes)? };
+        let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
+        let params = decode_params(&mut d)?;
+        let (start_time, stop_time) = (d.f64()?, d.optional()?);
+        let (mut inputs, mut rates) = ([0.0; INPUTS], [0.0; INPUTS]);
+        for x in inputs.iter_mut().chain(rates.iter_mut()) {
+            *x = d.f64()?;
+        }
+        let (time, theta_s, last_successful_time) = (d.f64()?, d.f64()?, d.f64()?);
+        if !d.bytes.is_empty() {
+            return Err("the serialized state has trailing bytes");
+        }
+        Ok(Self { phase, params, start_time, stop_time, inputs, rates, time, theta_s, last_successful_time })
+    }
+}
+
+/// The element's parameters, by name in the order of its table: every one of them is
+/// a bearing parameter, so this is also the layout.
+fn encode_params(e: &mut Encoder, p: &BearingParams) {
+    for v in element_parameters() {
+        e.f64(p.get(v.name).unwrap_or(f64::NAN));
+    }
+}
+
+fn decode_params(d: &mut Decoder) -> Result<BearingParams, DecodeError> {
+    let mut p = BearingParams::default();
+    for v in element_parameters() {
+        let x = d.f64()?;
+        if v.kind == Kind::Integer && !(x.is_finite() && x.fract() == 0.0 && x >= 0.0) {
+            return Err("an integer parameter in the serialized state is not a whole number");
+        }
+        p.set(v.name, x);
+    }
+    Ok(p)
+}
+
+fn element_parameters() -> impl Iterator<Item = &'static VariableInfo> {
+    super::variables::element::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter)
+}
