@@ -10,6 +10,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent
 FMU = ROOT / "target" / "fmu" / "sabb.fmu"
+ELEMENT_FMU = ROOT / "target" / "fmu" / "sabb_element.fmu"
 os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT / "python"), os.environ.get("PYTHONPATH")]))
 
 
@@ -25,3 +26,21 @@ def model_description(fmu_path):
     from fmpy import read_model_description
 
     return read_model_description(fmu_path)
+
+
+@pytest.fixture(scope="session")
+def element_fmu_path() -> str:
+    if not ELEMENT_FMU.exists():
+        pytest.fail(f"{ELEMENT_FMU} is missing: build it with `cargo run --release -p fmu-packaging`")
+    return str(ELEMENT_FMU)
+
+
+@pytest.fixture(scope="session")
+def partners() -> dict:
+    """The partner FMUs of examples/partners, built with pythonfmu into target/partners."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "examples" / "partners"))
+    from build import build
+
+    return {name: str(path) for name, path in build(ROOT / "target" / "partners").items()}

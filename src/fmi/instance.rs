@@ -325,13 +325,13 @@ impl Instance {
             }
         }
         let inputs_changed = inputs != self.inputs || rates != self.rates;
-        self.config = config;
-        self.inputs = inputs;
-        self.rates = rates;
         // Until the first step the state is the static equilibrium of the load: a master
         // that breaks an algebraic loop at this FMU delivers the partner's load only
         // after initialization (docs/model.md, "Initialization in a loop").
         let load_changed_before_first_step = inputs.force != self.inputs.force && self.at_initial_equilibrium();
+        self.config = config;
+        self.inputs = inputs;
+        self.rates = rates;
         if parameters_changed
             || (inputs_changed && self.core.phase == Phase::InitializationMode)
             || load_changed_before_first_step
@@ -343,8 +343,6 @@ impl Instance {
         }
         Ok(Status::Ok)
     }
-
-
 
     // ------------------------------------------------------ input and output derivatives
 
