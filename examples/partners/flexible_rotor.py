@@ -53,7 +53,7 @@ class flexible_rotor(Fmi2Slave):
         super().__init__(**kwargs)
         self.length, self.diameter, self.modulus, self.density = 0.6, 0.03, 2.1e11, 7850.0
         self.disk_mass, self.disk_load_y, self.g, self.beta = 5.0, 2000.0, 9.81, 1e-5
-        self.delta0_y, self.max_substep, self.lin_point = 17e-6, 1e-4, 1
+        self.delta0_y, self.max_substep, self.lin_point = 11e-6, 1e-4, 1
         fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
         for name, text in [("length", "Shaft length (m)"), ("diameter", "Shaft diameter (m)"),
                            ("modulus", "Young's modulus (Pa)"), ("density", "Density (kg/m3)"),

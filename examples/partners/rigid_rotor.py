@@ -1,5 +1,6 @@
 """A rigid disk rotor on one bearing force element (sabb_element.fmu): mass M under its
-load, its weight and -Ft from the bearing. With coupling = 1 the bearing force is
+load, its weight, sabb's unbalance M*(e + |q_xy|)*omega_s^2 turning with the shaft angle
+(eq. 23), and -Ft from the bearing. With coupling = 1 the bearing force is
 linearised over the step with the element's kt_ij and ct_ij outputs,
 Ft + K*(q - q_a) + C*(v - v_a), and the mass integrated exactly under it (matrix
 exponential); q_a is the state the element last saw: the start of the step for a
@@ -19,7 +20,8 @@ class rigid_rotor(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.M, self.g = 2.0, 9.81
+        self.M, self.g, self.e = 2.0, 9.81, 0.0
+        self.omega_s, self._theta = 0.0, 0.0
         self.coupling, self.lin_point = 1, 1
         for a in AXES:
             setattr(self, f"F_{a}", 0.0)
@@ -33,6 +35,8 @@ class rigid_rotor(Fmi2Slave):
         fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
         self.register_variable(Real("M", description="Rotor mass (kg)", **fixed))
         self.register_variable(Real("g", description="Gravity along +y (m/s2)", **fixed))
+        self.register_variable(Real("e", description="Mass eccentricity (m)", **fixed))
+        self.register_variable(Real("omega_s", causality=Fmi2Causality.input, description="Shaft speed (rad/s)"))
         self.register_variable(Integer("coupling", description="0 explicit, 1 linear-implicit", **fixed))
         self.register_variable(Integer("lin_point", description="0 Gauss-Seidel master, 1 Jacobi master", **fixed))
         for a in AXES:
@@ -73,7 +77,9 @@ class rigid_rotor(Fmi2Slave):
     def do_step(self, current_time, step_size):
         h = step_size
         ft = np.array([getattr(self, f"Ft_{a}") for a in AXES])
-        external = np.array([self.F_x, self.F_y + self.M * self.g, self.F_z])
+        f_u = self.M * (self.e + np.hypot(self._q[0], self._q[1])) * self.omega_s**2
+        unbalance = f_u * np.array([np.sin(self._theta), np.cos(self._theta), 0.0])
+        external = np.array([self.F_x, self.F_y + self.M * self.g, self.F_z]) + unbalance
         q_a, v_a = (self._q_seen, self._v_seen) if self.lin_point == 1 else (self._q, self._v)
         if self.coupling == 0:
             a = (external - ft) / self.M
@@ -91,5 +97,6 @@ class rigid_rotor(Fmi2Slave):
             q, v = q_a + z[0:3], z[3:6]
         self._q_seen, self._v_seen = self._q, self._v
         self._q, self._v = q, v
+        self._theta += self.omega_s * h
         self._publish()
         return True

@@ -1,6 +1,6 @@
 """Command line: the paper's report, a user's sweep, or a single run.
 
-    python -m sabb_studies report [--out report] [--scheduler ADDRESS] [--only NAME ...]
+    python -m sabb_studies report [--out report] [--scheduler ADDRESS] [--only NAME ...] [--system SYSTEM.toml ...]
     python -m sabb_studies sweep my_study.toml [--out DIR] [--scheduler ADDRESS]
     python -m sabb_studies run --set sigma=2.5e-5 --input F_y=2000 --input omega_s=50 --stop 1 --out run.csv [--plot run.png]
 """
@@ -26,8 +26,10 @@ def _pairs(items: list[str]) -> dict[str, float]:
     return out
 
 
-def _report(studies: list[Study], out: Path, fmu: str, scheduler: str | None, workers: int) -> Path:
+def _report(studies: list[Study], out: Path, fmu: str, scheduler: str | None, workers: int,
+            systems: list[str] = ()) -> Path:
     from .report import write_index, write_study
+    from .system import system_section
 
     started = time.time()
     cases, transients, owners = [], [], []
@@ -44,7 +46,11 @@ def _report(studies: list[Study], out: Path, fmu: str, scheduler: str | None, wo
     for s in studies:
         results.append(write_study(s, [r for r, o in zip(runs, owners) if o == s.name], out))
         print(f"- {s.title}")
-    index = write_index(out, results, time.time() - started, fmu)
+    sections = []
+    for spec in systems:
+        sections.append(system_section(spec, out))
+        print(f"- system {spec}")
+    index = write_index(out, results, time.time() - started, fmu, sections)
     print(f"wrote {index}")
     return index
 
@@ -58,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="workers of the embedded LocalCluster")
     p.add_argument("--only", nargs="*", default=None, help="study names to run (default: all)")
+    p.add_argument("--system", action="append", default=[], help="a coupled system to run in libcosim (report TOML)")
     p = sub.add_parser("sweep", help="run a study file (TOML) and write its figures and CSV")
     p.add_argument("study")
     p.add_argument("--out", default="sweep")
@@ -77,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         studies = [Study.load(f) for f in sorted(STUDIES.glob("*.toml"))]
         if args.only:
             studies = [s for s in studies if s.name in args.only]
-        _report(studies, Path(args.out), args.fmu, args.scheduler, args.workers)
+        _report(studies, Path(args.out), args.fmu, args.scheduler, args.workers, args.system)
     elif args.command == "sweep":
         _report([Study.load(args.study)], Path(args.out), args.fmu, args.scheduler, args.workers)
     else:

@@ -232,7 +232,7 @@ KEY_METRICS = [("rms_a", "RMS |a| (m/s²)"), ("mean_delta_y", "mean δ_y (µm)")
                ("f_n_y", "f_n,y (Hz)"), ("f_n_z", "f_n,z (Hz)")]
 
 
-def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str) -> Path:
+def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, systems: list[dict] = ()) -> Path:
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>SABB studies</title>",
         "<style>body{font-family:sans-serif;max-width:90em;margin:1.5em auto;line-height:1.4}"
@@ -278,6 +278,13 @@ def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str) -
                 if f.endswith(".png"):
                     parts.append(f"<div><img src='{f}' alt='{f}'></div>")
             parts.append("<p>Data: " + ", ".join(f"<a href='{f}'>{f}</a>" for f in sec["files"] if f.endswith(".csv")) + "</p>")
+    for system in systems:
+        parts.append(f"<h2>{html.escape(system['title'])}</h2><p>{html.escape(system['description'])} "
+                     f"System file: <code>{html.escape(system['source'])}</code>.</p>")
+        for f in system["files"]:
+            if f.endswith(".png"):
+                parts.append(f"<div><img src='{f}' alt='{f}'></div>")
+        parts.append("<p>Data: " + ", ".join(f"<a href='{f}'>{f}</a>" for f in system["files"] if f.endswith(".csv")) + "</p>")
     parts.append("</body></html>")
     index = out / "index.html"
     index.write_text("\n".join(parts))

@@ -67,8 +67,33 @@ def orbit_figure(result: dict, orbits: list[dict], skip: float, path: Path, titl
         ax.set_xlabel("x − mean (µm)")
         ax.set_ylabel("y − mean (µm)")
         ax.set_title(f"{orbit['label']}: mean ({x.mean():.3f}, {y.mean():.3f}) µm")
+        ax.xaxis.set_major_locator(plt.MaxNLocator(5))
         ax.grid(alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def system_section(spec_path: str | Path, out: Path) -> dict:
+    """Runs the system of a report TOML (see examples/flexible_rotor/report.toml) and
+    writes its orbit figure and CSV into `out`; returns what the report shows."""
+    import tomllib
+
+    spec_path = Path(spec_path)
+    spec = tomllib.loads(spec_path.read_text())
+    observe = []
+    for orbit in spec["orbit"]:
+        for key in ("x", "y"):
+            simulator, _, variable = orbit[key].partition(".")
+            observe.append((simulator, variable))
+    result = run_system(spec_path.parent / spec["structure"], spec["stop"], observe, spec["step"])
+    name = spec_path.parent.name
+    out.mkdir(parents=True, exist_ok=True)
+    figure = f"{name}_orbits.png"
+    orbit_figure(result, spec["orbit"], spec["skip"], out / figure, spec["title"])
+    data = f"{name}.csv"
+    keys = list(result)
+    np.savetxt(out / data, np.column_stack([result[k] for k in keys]), delimiter=",", header=",".join(keys), comments="")
+    return {"title": spec["title"], "description": spec.get("description", ""), "files": [figure, data],
+            "source": str(spec_path)}

@@ -129,3 +129,14 @@ def test_the_flexible_rotor_on_two_bearings_runs_in_libcosim(partners, element_f
     half = equilibrium(str(ROOT / "target/fmu/sabb.fmu"), {"load_x": 0.0, "load_y": weight / 2 - 2.0 * 9.81, "load_z": 0.0})
     assert abs(r["rotor.delta_A_y"][-200:].mean() - half[1]) <= 2e-3 * half[1]
     assert r["drivetrain.omega_s"][-1] > 50.0
+
+
+@pytest.mark.parametrize("sigma", [0.0025, 2.5e-5])
+def test_the_fmpy_master_with_a_rigid_rotor_reproduces_sabb(partners, sigma):
+    """examples/rigid_rotor/run_fmpy.py: Gauss-Seidel with the element's Jacobian, 1e-5 s,
+    against the monolithic sabb.fmu (the Rust coupling table gives 1.9e-3..4.1e-3 here)."""
+    sys.path.insert(0, str(ROOT / "examples" / "rigid_rotor"))
+    from run_fmpy import main
+
+    error = main(h=1e-5, sigma=sigma, duration=0.02, rotor_fmu=partners["rigid_rotor"])
+    assert np.all(error <= 1e-2), error
