@@ -1,5 +1,5 @@
 //! N instantiate → initialize → step → (get, serialize, restore) → free cycles through the
-//! packaged FMU's C ABI: the workload of scripts/valgrind.sh.
+//! packaged FMUs' C ABI, sabb.fmu and sabb_element.fmu: the workload of scripts/valgrind.sh.
 //!
 //! `cargo run --release --example lifecycle -- 10000`
 
@@ -32,6 +32,23 @@ fn main() {
             assert_eq!(fmu.reset(), OK);
         }
         drop(fmu);
+        // The force element's life cycle too.
+        let element = Fmu::element("element cycle");
+        assert_eq!(element.set(&[("sigma", 1e-3)]), OK);
+        element.initialize();
+        assert_eq!(element.set(&[("delta_y", 1e-5), ("v_y", 1e-3), ("omega_s", 50.0)]), OK);
+        assert_eq!(element.step(0.0, 1e-3), OK);
+        let (s, forces) = element.get(&["Ft_y", "kt_yy"]);
+        assert_eq!(s, OK);
+        checksum += forces[0];
+        if k % 10 == 0 {
+            let (s, state) = element.get_state();
+            assert_eq!(s, OK);
+            let bytes = element.serialize(state);
+            let (s, copy) = element.deserialize(&bytes);
+            assert_eq!(s, OK);
+            assert_eq!(element.set_state(copy), OK);
+        }
     }
     println!("{cycles} cycles, checksum {checksum:.6e}");
 }

@@ -1,4 +1,5 @@
-//! fmi2DoStep, fmi2GetReal and fmi2SetReal allocate nothing on the heap: a counting
+//! fmi2DoStep, fmi2GetReal, fmi2SetReal (and, on the force element,
+//! fmi2GetDirectionalDerivative) allocate nothing on the heap, on both FMUs: a counting
 //! global allocator watches the FMU's own exported functions, linked in from the crate.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -103,6 +104,58 @@ fn stepping_getting_and_setting_allocate_nothing() {
             counting(false);
             assert!(values.iter().all(|v| v.is_finite()));
             assert_eq!(allocations, 0, "σ = {sigma}, P_irw = {p_irw}, solver {solver}: {allocations} heap allocations in 200 set/step/get rounds");
+            fmi2FreeInstance(c);
+        }
+    }
+}
+
+#[test]
+fn the_force_element_exchanges_allocate_nothing() {
+    use sabb::fmi::variables::element::{self, vr as evr};
+    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+    type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+    let functions = fmi2CallbackFunctions {
+        logger: Some(unsafe { std::mem::transmute::<Fixed, Variadic>(quiet) }),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let name = CString::new("alloc").unwrap();
+    let inputs = [evr::DELTA_X, evr::DELTA_Y, evr::DELTA_Z, evr::V_X, evr::V_Y, evr::V_Z, evr::OMEGA_S];
+    let outputs: Vec<u32> = element::VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Output && v.kind == Kind::Real)
+        .map(|v| v.vr)
+        .collect();
+    let forces = [evr::FT_X, evr::FT_Y, evr::FT_Z];
+    let mut values = vec![0.0; outputs.len()];
+    for (sigma, law) in [(0.0025, 0), (2.5e-5, 1)] {
+        unsafe {
+            let c = instantiate_guid(&name, &functions, element::GUID);
+            assert!(!c.is_null());
+            assert_eq!(fmi2SetReal(c, [evr::SIGMA, evr::P_IRW].as_ptr(), 2, [sigma, 1e-6].as_ptr()), 0);
+            assert_eq!(fmi2SetInteger(c, [evr::DAMPING_LAW, evr::N_IRW].as_ptr(), 2, [law, 7].as_ptr()), 0);
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
+            assert_eq!(fmi2EnterInitializationMode(c), 0);
+            assert_eq!(fmi2ExitInitializationMode(c), 0);
+            counting(true);
+            let before = allocations();
+            for n in 0..200 {
+                let u = [1e-6, 10e-6 + 1e-8 * n as f64, 2e-6, 1e-3, -1e-3, 0.0, 50.0];
+                assert_eq!(fmi2SetReal(c, inputs.as_ptr(), 7, u.as_ptr()), 0);
+                assert_eq!(fmi2DoStep(c, n as f64 * 1e-4, 1e-4, 1), 0);
+                assert_eq!(fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()), 0);
+                let mut jacobian = [0.0; 3];
+                for k in 0..6 {
+                    let status = fmi2GetDirectionalDerivative(c, forces.as_ptr(), 3, &inputs[k], 1, &1.0, jacobian.as_mut_ptr());
+                    assert_eq!(status, 0);
+                }
+            }
+            let allocations = allocations() - before;
+            counting(false);
+            assert!(values.iter().all(|v| v.is_finite()));
+            assert_eq!(allocations, 0, "σ = {sigma}, damping law {law}: {allocations} heap allocations in 200 exchanges");
             fmi2FreeInstance(c);
         }
     }

@@ -1,4 +1,4 @@
-//! Random call sequences with random values through the C ABI (proptest), checking what
+//! Random call sequences with random values through the C ABI of both FMUs (proptest), checking what
 //! must hold whatever a master does: no crash, no fmi2Fatal, never fmi2OK with a
 //! non-finite output, every fmi2Error explained, and fmi2Reset always recovers.
 //!
@@ -36,6 +36,7 @@ enum Call {
     Logging(bool),
     Status(u32),
     NullGet,
+    Directional(u32, u32, f64),
 }
 
 fn value() -> impl Strategy<Value = f64> {
@@ -75,14 +76,15 @@ fn call() -> impl Strategy<Value = Call> {
         1 => any::<bool>().prop_map(Call::Logging),
         1 => (0u32..6).prop_map(Call::Status),
         1 => Just(Call::NullGet),
+        1 => (vr.clone(), vr.clone(), value()).prop_map(|(u, k, x)| Call::Directional(u, k, x)),
     ]
 }
 
-/// Runs a sequence on a fresh instance; returns the number of calls made.
-fn execute(calls: &[Call]) -> Result<usize, TestCaseError> {
-    let f = Fmu::new("fuzz");
+/// Runs a sequence on a fresh instance of `model`; returns the number of calls made.
+fn execute(model: &'static Model, calls: &[Call]) -> Result<usize, TestCaseError> {
+    let f = Fmu::of(api_for(model), model, "fuzz");
     let api = f.api;
-    let outputs = real_outputs();
+    let outputs = model.real_outputs();
     let mut saved: fmi2FMUstate = null_mut();
     let mut made = 0;
     for c in calls {
@@ -158,6 +160,14 @@ fn execute(calls: &[Call]) -> Result<usize, TestCaseError> {
                     (api.fmi2GetRealStatus)(f.c, *kind, &mut t)
                 }
                 Call::NullGet => (api.fmi2GetReal)(f.c, null(), 3, null_mut()),
+                Call::Directional(unknown, known, seed) => {
+                    let mut x = 0.0;
+                    let s = (api.fmi2GetDirectionalDerivative)(f.c, unknown, 1, known, 1, seed, &mut x);
+                    if s == OK {
+                        prop_assert!(x.is_finite() || !seed.is_finite(), "fmi2OK with a non-finite derivative {}", x);
+                    }
+                    s
+                }
             }
         };
         made += 1;
@@ -191,9 +201,10 @@ fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
             TestRunner::new_with_rng(Config { cases, failure_persistence: None, ..Config::default() }, rng);
         let counter = std::cell::Cell::new(0u64);
         let made = std::cell::Cell::new(0u64);
+        let model: &'static Model = if round % 2 == 0 { &SABB } else { &ELEMENT };
         runner
             .run(&strategy, |seq| {
-                let n = execute(&seq)?;
+                let n = execute(model, &seq)?;
                 counter.set(counter.get() + 1);
                 made.set(made.get() + n as u64);
                 Ok(())
@@ -201,8 +212,10 @@ fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
             .unwrap_or_else(|e| panic!("fuzz failure in round {round}: {e}"));
         sequences += counter.get();
         calls += made.get();
+        // Two rounds at least: sabb.fmu, then sabb_element.fmu.
         match seconds {
             Some(s) if start.elapsed().as_secs_f64() < s => continue,
+            _ if round == 0 => continue,
             _ => break,
         }
     }
@@ -240,6 +253,7 @@ fn parse(line: &str) -> Option<Call> {
         "logging" => Call::Logging(num() != 0.0),
         "status" => Call::Status(num() as u32),
         "null_get" => Call::NullGet,
+        "directional" => Call::Directional(num() as u32, num() as u32, num()),
         other => panic!("unknown corpus call {other}"),
     })
 }
@@ -254,6 +268,8 @@ fn the_corpus_replays_cleanly() {
         let text = std::fs::read_to_string(&file).unwrap();
         let calls: Vec<Call> =
             text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')).filter_map(parse).collect();
-        execute(&calls).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        for model in [&SABB, &ELEMENT] {
+            execute(model, &calls).unwrap_or_else(|e| panic!("{} on {}: {e}", file.display(), model.identifier));
+        }
     }
 }

@@ -1,6 +1,7 @@
-//! Robustness and conformance through the C ABI of the packaged FMU: every
+//! Robustness and conformance through the C ABI of the packaged FMUs: every
 //! function in every state, null pointers, bad value references, absurd values,
-//! hostile but finite operation, FMU states, threads.
+//! hostile but finite operation, FMU states, threads. The checks of the C ABI run on
+//! both FMUs, sabb.fmu and sabb_element.fmu (`MODELS`).
 
 mod abi;
 
@@ -9,7 +10,29 @@ use std::ptr::{null, null_mut};
 
 use abi::*;
 use fmi_sys::fmi2::*;
-use sabb::fmi::variables::{Causality, Kind, VARIABLES};
+use sabb::fmi::variables::{Causality, Kind};
+
+const MODELS: [&Model; 2] = [&SABB, &ELEMENT];
+
+/// Variables the checks use, by model: an input with a value inside its range, and an output.
+struct Names {
+    input: (&'static str, f64),
+    output: &'static str,
+}
+
+fn names(model: &Model) -> Names {
+    if model.identifier == "sabb" {
+        Names { input: ("F_y", 100.0), output: "delta_y" }
+    } else {
+        Names { input: ("delta_y", 1e-6), output: "Ft_y" }
+    }
+}
+
+/// The states each model can be driven into: the force element has no integrator, so no
+/// step of it fails.
+fn phases(model: &Model) -> Vec<Phase> {
+    PHASES.iter().copied().filter(|p| model.identifier == "sabb" || *p != StepFailed).collect()
+}
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Phase {
@@ -24,8 +47,8 @@ use Phase::*;
 const PHASES: [Phase; 6] = [Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error];
 
 /// An instance driven into `phase` by legal calls (and, for Error, one illegal one).
-fn in_phase(phase: Phase) -> Fmu {
-    let fmu = Fmu::new(&format!("{phase:?}"));
+fn in_phase(model: &'static Model, phase: Phase) -> Fmu {
+    let fmu = Fmu::of(api_for(model), model, &format!("{phase:?}"));
     match phase {
         Instantiated => {}
         InitializationMode => {
@@ -69,19 +92,19 @@ fn calls() -> Vec<(&'static str, Call, &'static [Phase], fmi2Status)> {
         ("fmi2ExitInitializationMode", |f| f.exit(), &[InitializationMode], OK),
         ("fmi2Terminate", |f| unsafe { (f.api.fmi2Terminate)(f.c) }, &[StepComplete, StepFailed], OK),
         ("fmi2Reset", |f| f.reset(), ALL, OK),
-        ("fmi2GetReal", |f| f.get(&["F_x"]).0, GET, OK),
+        ("fmi2GetReal", |f| f.get(&[names(f.model).input.0]).0, GET, OK),
         (
             "fmi2GetInteger",
             |f| {
                 let mut n = 0;
-                unsafe { (f.api.fmi2GetInteger)(f.c, &vr("N_b"), 1, &mut n) }
+                unsafe { (f.api.fmi2GetInteger)(f.c, &f.model.vr("N_b"), 1, &mut n) }
             },
             GET,
             OK,
         ),
         ("fmi2GetBoolean", |f| unsafe { (f.api.fmi2GetBoolean)(f.c, null(), 0, null_mut()) }, GET, OK),
         ("fmi2GetString", |f| unsafe { (f.api.fmi2GetString)(f.c, null(), 0, null_mut()) }, GET, OK),
-        ("fmi2SetReal", |f| f.set(&[("F_y", 100.0)]), SET, OK),
+        ("fmi2SetReal", |f| f.set(&[names(f.model).input]), SET, OK),
         ("fmi2SetInteger", |f| unsafe { (f.api.fmi2SetInteger)(f.c, null(), 0, null()) }, SET, OK),
         ("fmi2SetBoolean", |f| unsafe { (f.api.fmi2SetBoolean)(f.c, null(), 0, null()) }, SET, OK),
         ("fmi2SetString", |f| unsafe { (f.api.fmi2SetString)(f.c, null(), 0, null()) }, SET, OK),
@@ -99,7 +122,7 @@ fn calls() -> Vec<(&'static str, Call, &'static [Phase], fmi2Status)> {
         ),
         (
             "fmi2SetRealInputDerivatives",
-            |f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &vr("omega_s"), 1, &1, &10.0) },
+            |f| unsafe { (f.api.fmi2SetRealInputDerivatives)(f.c, &f.model.vr("omega_s"), 1, &1, &10.0) },
             SET,
             OK,
         ),
@@ -107,7 +130,8 @@ fn calls() -> Vec<(&'static str, Call, &'static [Phase], fmi2Status)> {
             "fmi2GetRealOutputDerivatives",
             |f| {
                 let mut d = 0.0;
-                unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_y"), 1, &1, &mut d) }
+                let output = f.model.vr(names(f.model).output);
+                unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &output, 1, &1, &mut d) }
             },
             OUT_DER,
             OK,
@@ -177,50 +201,69 @@ fn calls() -> Vec<(&'static str, Call, &'static [Phase], fmi2Status)> {
 #[test]
 fn every_function_in_every_state_follows_the_standards_state_machine() {
     let mut tried = 0;
-    for phase in PHASES {
-        for (name, call, allowed, when_allowed) in calls() {
-            let fmu = in_phase(phase);
-            let status = call(&fmu);
-            tried += 1;
-            if allowed.contains(&phase) {
-                assert_eq!(status, when_allowed, "{name} in {phase:?}: {:?}", fmu.take_log());
-            } else {
-                assert_eq!(status, ERROR, "{name} must be refused in {phase:?}");
-                let message = fmu.last_message();
-                assert!(message.contains("not allowed"), "{name} in {phase:?}: message {message:?}");
+    for model in MODELS {
+        for phase in phases(model) {
+            for (name, call, allowed, when_allowed) in calls() {
+                let fmu = in_phase(model, phase);
+                let status = call(&fmu);
+                tried += 1;
+                if allowed.contains(&phase) {
+                    assert_eq!(status, when_allowed, "{}: {name} in {phase:?}: {:?}", model.identifier, fmu.take_log());
+                } else {
+                    assert_eq!(status, ERROR, "{}: {name} must be refused in {phase:?}", model.identifier);
+                    let message = fmu.last_message();
+                    assert!(message.contains("not allowed"), "{name} in {phase:?}: message {message:?}");
+                }
             }
         }
     }
-    // Directional derivatives are not provided: refused everywhere, with a reason.
-    for phase in PHASES {
-        let fmu = in_phase(phase);
-        let status = unsafe { (fmu.api.fmi2GetDirectionalDerivative)(fmu.c, null(), 0, null(), 0, null(), null_mut()) };
-        assert_eq!(status, ERROR);
-        assert!(!fmu.last_message().is_empty());
-        tried += 1;
+    // Directional derivatives: sabb.fmu does not provide them (refused everywhere, with a
+    // reason); the element provides them wherever the getters are allowed.
+    const GET: &[Phase] = &[InitializationMode, StepComplete, StepFailed, Terminated, Error];
+    for model in MODELS {
+        for phase in phases(model) {
+            let fmu = in_phase(model, phase);
+            let status =
+                unsafe { (fmu.api.fmi2GetDirectionalDerivative)(fmu.c, null(), 0, null(), 0, null(), null_mut()) };
+            if model.identifier == "sabb_element" && GET.contains(&phase) {
+                assert_eq!(status, OK, "{phase:?}: {}", fmu.last_message());
+            } else {
+                assert_eq!(status, ERROR, "{}: {phase:?}", model.identifier);
+                assert!(!fmu.last_message().is_empty());
+            }
+            tried += 1;
+        }
     }
     println!("state machine: {tried} calls tried");
 }
 
 #[test]
 fn after_an_error_reset_brings_the_instance_back() {
-    for phase in PHASES {
-        let fmu = in_phase(phase);
-        assert_eq!(fmu.step(123.0, 1e-3), ERROR);
-        assert_eq!(fmu.step(0.0, 1e-3), ERROR, "the error state refuses stepping");
-        assert_eq!(fmu.reset(), OK);
-        fmu.initialize();
-        assert_eq!(fmu.step(0.0, 1e-3), OK);
+    for model in MODELS {
+        for phase in phases(model) {
+            let fmu = in_phase(model, phase);
+            assert_eq!(fmu.step(123.0, 1e-3), ERROR);
+            assert_eq!(fmu.step(0.0, 1e-3), ERROR, "the error state refuses stepping");
+            assert_eq!(fmu.reset(), OK);
+            fmu.initialize();
+            assert_eq!(fmu.step(0.0, 1e-3), OK);
+        }
     }
 }
 
 #[test]
 fn null_pointers_are_refused_with_a_message() {
-    let fmu = in_phase(StepComplete);
+    for model in MODELS {
+        null_pointers_are_refused(model);
+    }
+}
+
+fn null_pointers_are_refused(model: &'static Model) {
+    let fmu = in_phase(model, StepComplete);
     let api = fmu.api;
     let c = fmu.c;
     let n = 0;
-    let vr0 = vr("delta_y");
+    let vr0 = model.vr(names(model).output);
     let checks: Vec<(&str, Box<dyn Fn() -> fmi2Status>)> = vec![
         ("GetReal vr", Box::new(move || unsafe { (api.fmi2GetReal)(c, null(), 1, &mut 0.0) })),
         ("GetReal value", Box::new(move || unsafe { (api.fmi2GetReal)(c, &vr0, 1, null_mut()) })),
@@ -258,6 +301,10 @@ fn null_pointers_are_refused_with_a_message() {
             Box::new(move || unsafe { (api.fmi2GetRealStatus)(c, fmi2StatusKind_fmi2LastSuccessfulTime, null_mut()) }),
         ),
         ("GetStatus kind 99", Box::new(move || unsafe { (api.fmi2GetStatus)(c, 99, &mut 0) })),
+        (
+            "GetDirectionalDerivative dvUnknown",
+            Box::new(move || unsafe { (api.fmi2GetDirectionalDerivative)(c, &vr0, 1, &vr0, 1, &1.0, null_mut()) }),
+        ),
     ];
     for (what, call) in checks {
         assert_eq!(call(), ERROR, "{what}");
@@ -331,13 +378,21 @@ fn instantiate_refuses_what_it_cannot_run() {
 
 #[test]
 fn bad_value_references_and_causalities_are_refused() {
-    let fmu = in_phase(StepComplete);
+    for model in MODELS {
+        bad_value_references_are_refused(model);
+    }
+}
+
+fn bad_value_references_are_refused(model: &'static Model) {
+    let fmu = in_phase(model, StepComplete);
+    let (input, output) = (names(model).input.0, names(model).output);
+    let vr = |name: &str| model.vr(name);
     let cases: Vec<(&str, Box<dyn Fn(&Fmu) -> fmi2Status>)> = vec![
         ("unknown vr", Box::new(|f| unsafe { (f.api.fmi2GetReal)(f.c, &9999, 1, &mut 0.0) })),
         ("Integer vr with GetReal", Box::new(|f| unsafe { (f.api.fmi2GetReal)(f.c, &vr("N_b"), 1, &mut 0.0) })),
-        ("Real vr with GetInteger", Box::new(|f| unsafe { (f.api.fmi2GetInteger)(f.c, &vr("F_x"), 1, &mut 0) })),
-        ("Real vr with GetBoolean", Box::new(|f| unsafe { (f.api.fmi2GetBoolean)(f.c, &vr("F_x"), 1, &mut 0) })),
-        ("set an output", Box::new(|f| f.set(&[("delta_x", 0.0)]))),
+        ("Real vr with GetInteger", Box::new(|f| unsafe { (f.api.fmi2GetInteger)(f.c, &vr(input), 1, &mut 0) })),
+        ("Real vr with GetBoolean", Box::new(|f| unsafe { (f.api.fmi2GetBoolean)(f.c, &vr(input), 1, &mut 0) })),
+        ("set an output", Box::new(|f| f.set(&[(output, 0.0)]))),
         ("set a fixed parameter after initialization", Box::new(|f| f.set(&[("sigma", 0.001)]))),
         ("set an Integer parameter after initialization", Box::new(|f| f.set(&[("N_b", 12.0)]))),
         (
@@ -350,11 +405,11 @@ fn bad_value_references_and_causalities_are_refused() {
         ),
         (
             "output derivative of order 2",
-            Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("delta_x"), 1, &2, &mut 0.0) }),
+            Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr(output), 1, &2, &mut 0.0) }),
         ),
         (
             "output derivative of an input",
-            Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr("F_x"), 1, &1, &mut 0.0) }),
+            Box::new(|f| unsafe { (f.api.fmi2GetRealOutputDerivatives)(f.c, &vr(input), 1, &1, &mut 0.0) }),
         ),
         (
             "unknown log category",
@@ -368,34 +423,38 @@ fn bad_value_references_and_causalities_are_refused() {
     for (what, call) in cases {
         assert_eq!(fmu.reset(), OK);
         fmu.initialize();
-        let before = fmu.get(&["delta_y", "F_x"]).1;
-        assert_eq!(call(&fmu), ERROR, "{what}");
+        let before = fmu.get(&[output, input]).1;
+        assert_eq!(call(&fmu), ERROR, "{}: {what}", model.identifier);
         let message = fmu.last_message();
         assert!(message.len() > 20, "{what}: message {message:?}");
-        assert_eq!(fmu.get(&["delta_y", "F_x"]).1, before, "{what}: the state changed");
+        assert_eq!(fmu.get(&[output, input]).1, before, "{what}: the state changed");
     }
 }
 
 #[test]
 fn non_finite_and_absurd_values_are_refused_naming_the_variable_and_range() {
     let mut cases = 0;
-    for v in VARIABLES.iter().filter(|v| v.causality != Causality::Output) {
+    for (model, v) in MODELS.iter().flat_map(|m| m.variables.iter().map(move |v| (*m, v))) {
+        if v.causality == Causality::Output {
+            continue;
+        }
+        let watched = [names(model).input.0, "sigma", names(model).output];
         let absurd = v.max.unwrap() * 10.0 + 1.0;
         let values: Vec<f64> = match v.kind {
             Kind::Real => vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, absurd, -absurd - 1e300_f64.min(absurd)],
             Kind::Integer => vec![absurd.min(1e9), -1e9],
         };
         for value in values {
-            let fmu = Fmu::new("absurd");
+            let fmu = Fmu::of(api_for(model), model, "absurd");
             let (_, before) = {
                 assert_eq!(fmu.enter(), OK);
-                fmu.get(&["F_y", "sigma", "delta_y"])
+                fmu.get(&watched)
             };
             assert_eq!(fmu.set(&[(v.name, value)]), ERROR, "{} = {value}", v.name);
             let message = fmu.last_message();
             assert!(message.contains(v.name), "{}: message {message:?} does not name it", v.name);
             assert!(message.contains('['), "{}: message {message:?} gives no range", v.name);
-            assert_eq!(fmu.get(&["F_y", "sigma", "delta_y"]).1, before, "{} = {value} changed the state", v.name);
+            assert_eq!(fmu.get(&watched).1, before, "{} = {value} changed the state", v.name);
             assert_eq!(fmu.reset(), OK);
             fmu.initialize();
             cases += 1;
@@ -409,11 +468,14 @@ fn communication_steps_must_be_positive_finite_and_contiguous() {
     for (tc, h) in
         [(0.0, 0.0), (0.0, -1e-3), (0.0, f64::NAN), (0.0, f64::INFINITY), (f64::NAN, 1e-3), (0.5, 1e-3), (-1e-3, 1e-3)]
     {
-        let fmu = in_phase(StepComplete);
-        let (_, before) = fmu.get(&["delta_y", "theta_s"]);
-        assert_eq!(fmu.step(tc + 1e-3, h), ERROR, "tc = {tc}, h = {h}");
-        assert!(fmu.last_message().contains("fmi2DoStep"), "{}", fmu.last_message());
-        assert_eq!(fmu.get(&["delta_y", "theta_s"]).1, before);
+        for model in MODELS {
+            let fmu = in_phase(model, StepComplete);
+            let watched = [names(model).output, "theta_s"];
+            let (_, before) = fmu.get(&watched);
+            assert_eq!(fmu.step(tc + 1e-3, h), ERROR, "{}: tc = {tc}, h = {h}", model.identifier);
+            assert!(fmu.last_message().contains("fmi2DoStep"), "{}", fmu.last_message());
+            assert_eq!(fmu.get(&watched).1, before);
+        }
     }
 }
 

@@ -375,6 +375,8 @@ impl FmuInstance for ElementInstance {
     fn exit_initialization_mode(&mut self) -> Status {
         self.call("fmi2ExitInitializationMode", mask::EXIT_INITIALIZATION_MODE, |s| {
             s.params.validate().map_err(|e| refuse(format!("cannot initialize: {e}")))?;
+            // Built now, so that no exchange allocates.
+            s.bearing();
             s.theta_s = s.params.theta0_s;
             s.time = s.start_time;
             s.core.phase = Phase::StepComplete;

@@ -103,6 +103,15 @@ impl Model {
             .vr
     }
 
+    /// Every Real output's value reference.
+    pub fn real_outputs(&self) -> Vec<u32> {
+        self.variables
+            .iter()
+            .filter(|v| v.causality == sabb::fmi::variables::Causality::Output && v.kind == Kind::Real)
+            .map(|v| v.vr)
+            .collect()
+    }
+
     pub fn variable(&self, name: &str) -> &'static VariableInfo {
         &self.variables[self.vr(name) as usize]
     }
@@ -131,6 +140,15 @@ fn load_packaged(identifier: &str) -> Api {
 pub fn api() -> &'static Api {
     static API: OnceLock<Api> = OnceLock::new();
     API.get_or_init(|| load_packaged("sabb"))
+}
+
+/// The functions of `model`'s packaged FMU.
+pub fn api_for(model: &Model) -> &'static Api {
+    if model.identifier == "sabb" {
+        api()
+    } else {
+        element_api()
+    }
 }
 
 /// The packaged sabb_element.fmu's functions, loaded once per test process.

@@ -40,11 +40,25 @@ extern "C" {
     ) -> fmi2Status;
     pub fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
     pub fn fmi2Reset(c: fmi2Component) -> fmi2Status;
+    pub fn fmi2GetDirectionalDerivative(
+        c: fmi2Component,
+        unknown: *const u32,
+        n_unknown: usize,
+        known: *const u32,
+        n_known: usize,
+        seed: *const f64,
+        out: *mut f64,
+    ) -> fmi2Status;
 }
 
-/// fmi2Instantiate of this FMU (its GUID) as a co-simulation slave, not visible, logging off.
+/// fmi2Instantiate of sabb.fmu (its GUID) as a co-simulation slave, not visible, logging off.
 pub unsafe fn instantiate(name: &CStr, functions: &fmi2CallbackFunctions) -> fmi2Component {
-    let guid = CString::new(sabb::fmi::variables::GUID).unwrap();
+    unsafe { instantiate_guid(name, functions, sabb::fmi::variables::GUID) }
+}
+
+/// fmi2Instantiate of the FMU with `guid` (sabb's or the element's).
+pub unsafe fn instantiate_guid(name: &CStr, functions: &fmi2CallbackFunctions, guid: &str) -> fmi2Component {
+    let guid = CString::new(guid).unwrap();
     unsafe {
         fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), functions, 0, 0)
     }
