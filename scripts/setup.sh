@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the project needs on a fresh Debian machine with Rust and Python 3:
-# libclang-dev (bindgen, for fmi-sys) and a Python venv with the pinned requirements.
+# libclang-dev (bindgen, for fmi-sys), the Rust target x86_64-pc-windows-gnu and Debian's
+# mingw-w64 (the FMUs' win64 binary), and a Python venv with the pinned requirements.
 # Idempotent: does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,6 +13,15 @@ fi
 if ! python3 -c 'import ensurepip, venv' >/dev/null 2>&1; then
     need_apt+=(python3-venv)
 fi
+if ! command -v x86_64-w64-mingw32-gcc-win32 >/dev/null; then
+    need_apt+=(gcc-mingw-w64-x86-64)
+fi
+# More Debian packages a caller needs (scripts/test.sh: Wine and valgrind).
+for package in ${SABB_EXTRA_APT:-}; do
+    if ! dpkg -s "$package" >/dev/null 2>&1; then
+        need_apt+=("$package")
+    fi
+done
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ]; then
         echo "setup: installing ${need_apt[*]} with apt-get"
@@ -22,6 +32,11 @@ if [ ${#need_apt[@]} -gt 0 ]; then
         echo "setup: run   sudo apt-get install -y ${need_apt[*]}   and try again" >&2
         exit 1
     fi
+fi
+
+if ! rustup target list --installed | grep -qx x86_64-pc-windows-gnu; then
+    echo "setup: adding the Rust target x86_64-pc-windows-gnu"
+    rustup target add x86_64-pc-windows-gnu
 fi
 
 if [ ! -x .venv/bin/python ] || ! cmp -s requirements.txt .venv/.installed-requirements; then

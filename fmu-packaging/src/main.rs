@@ -4,12 +4,15 @@
 //! ```text
 //! modelDescription.xml
 //! binaries/linux64/<modelIdentifier>.so
+//! binaries/win64/<modelIdentifier>.dll              (cross-built with mingw-w64)
 //! documentation/index.html
 //! documentation/model.md                          (docs/model.md: what the FMU implements)
 //! documentation/reference_default_experiment.csv  (sabb.fmu)
 //! ```
 //!
-//! Run it as `cargo run --release -p fmu-packaging`.
+//! Run it as `cargo run --release -p fmu-packaging`. It builds every platform of
+//! [`PLATFORMS`] (or those named in `SABB_PLATFORMS`, e.g. `SABB_PLATFORMS=linux64` for a
+//! quick local build), says which it packaged, and fails when one cannot be built.
 
 use std::fs::File;
 use std::io::Write;
@@ -28,16 +31,36 @@ fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("fmu-packaging sits in the workspace").to_path_buf()
 }
 
-fn build_cdylib(root: &Path) -> PathBuf {
+/// An FMI platform this command builds: its folder under binaries/, the Rust target
+/// (None: the host), and the file name cargo gives the library there.
+struct Platform {
+    name: &'static str,
+    target: Option<&'static str>,
+    library: &'static str,
+    extension: &'static str,
+}
+
+const PLATFORMS: [Platform; 2] = [
+    Platform { name: "linux64", target: None, library: "libsabb.so", extension: "so" },
+    Platform { name: "win64", target: Some("x86_64-pc-windows-gnu"), library: "sabb.dll", extension: "dll" },
+];
+
+fn build_cdylib(root: &Path, platform: &Platform) -> Result<Vec<u8>, String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
-        .args(["build", "--release", "--lib", "-p", "sabb"])
-        .current_dir(root)
-        .status()
-        .expect("run cargo build");
-    assert!(status.success(), "cargo build --release --lib -p sabb failed");
+    let mut args = vec!["build", "--release", "--lib", "-p", "sabb"];
+    if let Some(target) = platform.target {
+        args.extend(["--target", target]);
+    }
+    let status = Command::new(cargo).args(&args).current_dir(root).status().map_err(|e| e.to_string())?;
+    if !status.success() {
+        return Err(format!("`cargo {}` failed", args.join(" ")));
+    }
     let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
-    target.join("release").join("libsabb.so")
+    let dir = match platform.target {
+        Some(t) => target.join(t).join("release"),
+        None => target.join("release"),
+    };
+    std::fs::read(dir.join(platform.library)).map_err(|e| format!("{}: {e}", dir.join(platform.library).display()))
 }
 
 /// The default experiment through the FMI layer, every output at every communication point.
@@ -84,7 +107,7 @@ fn documentation(template: &str, variables: &str, guid: &str) -> String {
     template.replace("{{VARIABLES}}", variables).replace("{{GUID}}", guid)
 }
 
-fn write_fmu(out_dir: &Path, library: &[u8], fmu: &Fmu, model_document: &str) -> PathBuf {
+fn write_fmu(out_dir: &Path, libraries: &[(&Platform, Vec<u8>)], fmu: &Fmu, model_document: &str) -> PathBuf {
     let path = out_dir.join(format!("{}.fmu", fmu.identifier));
     let mut zip = ZipWriter::new(File::create(&path).unwrap_or_else(|e| panic!("create {}: {e}", path.display())));
     let options = SimpleFileOptions::default().compression_method(CompressionMethod::Deflated);
@@ -93,7 +116,9 @@ fn write_fmu(out_dir: &Path, library: &[u8], fmu: &Fmu, model_document: &str) ->
         zip.write_all(bytes).expect("zip write");
     };
     add("modelDescription.xml", fmu.model_description.as_bytes());
-    add(&format!("binaries/linux64/{}.so", fmu.identifier), library);
+    for (platform, library) in libraries {
+        add(&format!("binaries/{}/{}.{}", platform.name, fmu.identifier, platform.extension), library);
+    }
     add("documentation/index.html", fmu.documentation.as_bytes());
     add("documentation/model.md", model_document.as_bytes());
     for (name, text) in &fmu.extra {
@@ -105,7 +130,19 @@ fn write_fmu(out_dir: &Path, library: &[u8], fmu: &Fmu, model_document: &str) ->
 
 fn main() {
     let root = workspace_root();
-    let library = std::fs::read(build_cdylib(&root)).expect("read libsabb.so");
+    let wanted = std::env::var("SABB_PLATFORMS").ok();
+    let mut libraries = Vec::new();
+    for platform in PLATFORMS.iter().filter(|p| wanted.as_deref().is_none_or(|w| w.split(',').any(|n| n == p.name))) {
+        match build_cdylib(&root, platform) {
+            Ok(library) => libraries.push((platform, library)),
+            Err(e) => {
+                eprintln!("fmu-packaging: cannot build the {} binary: {e}", platform.name);
+                eprintln!("fmu-packaging: `bash scripts/setup.sh` installs what it needs (Rust target, mingw-w64)");
+                std::process::exit(1);
+            }
+        }
+    }
+    let names: Vec<&str> = libraries.iter().map(|(p, _)| p.name).collect();
     let model_document = std::fs::read_to_string(root.join("docs/model.md")).expect("read docs/model.md");
     let out_dir = root.join("target").join("fmu");
     std::fs::create_dir_all(&out_dir).expect("create target/fmu");
@@ -124,6 +161,7 @@ fn main() {
         },
     ];
     for fmu in &fmus {
-        println!("wrote {} (binaries: linux64)", write_fmu(&out_dir, &library, fmu, &model_document).display());
+        let path = write_fmu(&out_dir, &libraries, fmu, &model_document);
+        println!("wrote {} (binaries: {})", path.display(), names.join(", "));
     }
 }

@@ -11,6 +11,10 @@
 //! lanes of a `wide::f64x2`: every operation of the contact law is one packed
 //! instruction for both balls, and every sum is kept per lane and added once at the
 //! end. An unloaded lane has δ = 0, so it contributes exactly nothing.
+//!
+//! Every sine and cosine is computed by portable code — `wide`'s packed polynomial, or
+//! the pure-Rust `libm` crate — never by the platform's C library, so that the linux64 and
+//! win64 binaries give the same numbers (tests/windows.rs).
 
 use nalgebra::{Complex, Matrix3, Vector3};
 use wide::{f64x2, CmpGt};
@@ -137,7 +141,7 @@ fn sin_cos_pair(a: f64, b: f64) -> ([f64; 2], [f64; 2]) {
         let (s, c) = f64x2::new([a, b]).sin_cos();
         (s.to_array(), c.to_array())
     } else {
-        let ((sa, ca), (sb, cb)) = (a.sin_cos(), b.sin_cos());
+        let ((sa, ca), (sb, cb)) = (libm::sincos(a), libm::sincos(b));
         ([sa, sb], [ca, cb])
     }
 }
@@ -240,9 +244,9 @@ impl Bearing {
         let n_b = params.n_b;
         let offset = |k: usize| {
             let phi = std::f64::consts::PI * k as f64 / n_b as f64;
-            let (sin_inner, cos_inner) = (params.n_irw as f64 * phi).sin_cos();
-            let (sin_outer, cos_outer) = (params.n_orw as f64 * phi).sin_cos();
-            (phi.sin_cos(), (sin_inner, cos_inner), (sin_outer, cos_outer))
+            let (sin_inner, cos_inner) = libm::sincos(params.n_irw as f64 * phi);
+            let (sin_outer, cos_outer) = libm::sincos(params.n_orw as f64 * phi);
+            (libm::sincos(phi), (sin_inner, cos_inner), (sin_outer, cos_outer))
         };
         let pairs = (0..n_b)
             .map(|j| {
@@ -262,14 +266,17 @@ impl Bearing {
             .collect();
         let d_b = params.d_b;
         let r_or = params.f_or * d_b;
-        let (sin_alpha_0, cos_alpha_0) = params.alpha_0.sin_cos();
+        let (sin_alpha_0, cos_alpha_0) = libm::sincos(params.alpha_0);
         Self {
             centre_distance: params.centre_distance(),
             cage_ratio: (r_or - d_b) / (2.0 * r_or - d_b),
             cos_alpha_0,
             sin_alpha_0,
             pairs,
-            waviness_phases: [params.theta0_irw, params.theta0_orw].map(|phase| Complex::new(phase.cos(), phase.sin())),
+            waviness_phases: [params.theta0_irw, params.theta0_orw].map(|phase| {
+                let (sin, cos) = libm::sincos(phase);
+                Complex::new(cos, sin)
+            }),
             params,
         }
     }

@@ -256,7 +256,7 @@ impl Integrator for Bdf {
                 if error_norm.is_nan() || error_norm > 1.0 {
                     stats.rejected_steps += 1;
                     let factor = if error_norm.is_finite() {
-                        MIN_FACTOR.max(safety * error_norm.powf(-1.0 / (order as f64 + 1.0)))
+                        MIN_FACTOR.max(safety * libm::pow(error_norm, -1.0 / (order as f64 + 1.0)))
                     } else {
                         MIN_FACTOR
                     };
@@ -300,7 +300,7 @@ impl Integrator for Bdf {
                 for (i, &e) in norms.iter().enumerate() {
                     let exponent = -1.0 / (order as f64 + i as f64);
                     let f = if e > 0.0 {
-                        e.powf(exponent)
+                        libm::pow(e, exponent)
                     } else if e == 0.0 {
                         f64::INFINITY
                     } else {
