@@ -40,8 +40,11 @@ fn main() {
             }
             println!("{row}");
         }
-        let limits: Vec<String> =
-            SCHEMES.iter().zip(stable).map(|(s, h)| format!("{s:?}: {}", h.map_or("none".into(), |h| format!("{h:e} s")))).collect();
+        let limits: Vec<String> = SCHEMES
+            .iter()
+            .zip(stable)
+            .map(|(s, h)| format!("{s:?}: {}", h.map_or("none".into(), |h| format!("{h:e} s"))))
+            .collect();
         println!("\nlargest stable step tried: {}\n", limits.join(", "));
     }
 }

@@ -148,14 +148,18 @@ fn the_force_element_exchanges_allocate_nothing() {
                 assert_eq!(fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()), 0);
                 let mut jacobian = [0.0; 3];
                 for k in 0..6 {
-                    let status = fmi2GetDirectionalDerivative(c, forces.as_ptr(), 3, &inputs[k], 1, &1.0, jacobian.as_mut_ptr());
+                    let status =
+                        fmi2GetDirectionalDerivative(c, forces.as_ptr(), 3, &inputs[k], 1, &1.0, jacobian.as_mut_ptr());
                     assert_eq!(status, 0);
                 }
             }
             let allocations = allocations() - before;
             counting(false);
             assert!(values.iter().all(|v| v.is_finite()));
-            assert_eq!(allocations, 0, "σ = {sigma}, damping law {law}: {allocations} heap allocations in 200 exchanges");
+            assert_eq!(
+                allocations, 0,
+                "σ = {sigma}, damping law {law}: {allocations} heap allocations in 200 exchanges"
+            );
             fmi2FreeInstance(c);
         }
     }

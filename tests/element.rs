@@ -53,7 +53,15 @@ fn directional_columns(f: &Fmu, unknowns: &[&str]) -> Vec<Vec<f64>> {
             let known = f.model.vr(INPUTS[k]);
             let mut out = vec![f64::NAN; unknown.len()];
             let status = unsafe {
-                (f.api.fmi2GetDirectionalDerivative)(f.c, unknown.as_ptr(), unknown.len(), &known, 1, &1.0, out.as_mut_ptr())
+                (f.api.fmi2GetDirectionalDerivative)(
+                    f.c,
+                    unknown.as_ptr(),
+                    unknown.len(),
+                    &known,
+                    1,
+                    &1.0,
+                    out.as_mut_ptr(),
+                )
             };
             assert_eq!(status, OK, "{}", f.last_message());
             out
@@ -158,7 +166,7 @@ fn difference(f: &Fmu, u: &[f64; 7], k: usize, h: f64, names: &[&str]) -> Vec<f6
 
 #[test]
 fn directional_derivatives_are_the_partial_derivatives_of_the_forces() {
-    let mut rng = Rng(0x5ABB_E1E3_E27);
+    let mut rng = Rng(0x05AB_BE1E_3E27);
     let mut worst = [0.0f64; 3];
     let mut checked = [0usize; 3];
     for n in 0..120 {
@@ -181,7 +189,13 @@ fn directional_derivatives_are_the_partial_derivatives_of_the_forces() {
             for i in 0..3 {
                 error = error.max((exact_ft[k][i] - fd[i]).abs());
                 // The outputs are the same matrix.
-                let output = if k < 3 { kt[3 * i + k] } else if i == k - 3 { ct[i] } else { 0.0 };
+                let output = if k < 3 {
+                    kt[3 * i + k]
+                } else if i == k - 3 {
+                    ct[i]
+                } else {
+                    0.0
+                };
                 assert!((output - exact_ft[k][i]).abs() <= 1e-12 * norm, "output {output} vs {}", exact_ft[k][i]);
                 if k >= 3 {
                     assert_eq!(exact_fb[k][i], 0.0, "Fb does not depend on v");
@@ -217,7 +231,9 @@ fn model_structure_declares_the_real_dependencies() {
         .model
         .variables
         .iter()
-        .filter(|v| v.causality == sabb::fmi::variables::Causality::Output && v.kind == sabb::fmi::variables::Kind::Real)
+        .filter(|v| {
+            v.causality == sabb::fmi::variables::Causality::Output && v.kind == sabb::fmi::variables::Kind::Real
+        })
         .collect();
     let names: Vec<&str> = outputs.iter().map(|v| v.name).collect();
     let base = get(&f, &names);
@@ -228,7 +244,8 @@ fn model_structure_declares_the_real_dependencies() {
         let moved = get(&f, &names);
         for (i, out) in outputs.iter().enumerate() {
             let index = out.vr + 1;
-            let line = md.lines().find(|l| l.contains("<Unknown") && l.contains(&format!("index=\"{index}\""))).unwrap();
+            let line =
+                md.lines().find(|l| l.contains("<Unknown") && l.contains(&format!("index=\"{index}\""))).unwrap();
             let declared = line
                 .split("dependencies=\"")
                 .nth(1)
@@ -277,16 +294,13 @@ fn bad_inputs_and_calls_are_refused_naming_the_variable_and_state_is_kept() {
     f.initialize();
     let (unknown, known) = (f.model.vr("Ft_x"), f.model.vr("Fb_y"));
     let mut out = 0.0;
-    let status =
-        unsafe { (f.api.fmi2GetDirectionalDerivative)(f.c, &unknown, 1, &known, 1, &1.0, &mut out) };
+    let status = unsafe { (f.api.fmi2GetDirectionalDerivative)(f.c, &unknown, 1, &known, 1, &1.0, &mut out) };
     assert_eq!(status, ERROR);
     assert!(f.last_message().contains("Fb_y") && f.last_message().contains("not an input"));
     // Null arrays with n > 0.
     assert_eq!(f.reset(), OK);
     f.initialize();
-    let status = unsafe {
-        (f.api.fmi2GetDirectionalDerivative)(f.c, std::ptr::null(), 1, &known, 1, &1.0, &mut out)
-    };
+    let status = unsafe { (f.api.fmi2GetDirectionalDerivative)(f.c, std::ptr::null(), 1, &known, 1, &1.0, &mut out) };
     assert_eq!(status, ERROR);
     assert!(f.last_message().contains("NULL"), "{}", f.last_message());
 }

@@ -34,9 +34,20 @@ fn work() -> &'static Path {
         let dir = root().join("target/windows-tests");
         std::fs::create_dir_all(&dir).unwrap();
         let source = root().join("tests/c_master");
-        run(Command::new("gcc").args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"]).arg(dir.join("master")).arg(source.join("master.c")).arg("-ldl"));
-        run(Command::new(MINGW_GCC).args(["-O2", "-Wall", "-Wextra", "-Werror", "-static", "-o"]).arg(dir.join("master.exe")).arg(source.join("master.c")));
-        run(Command::new(MINGW_GCC).args(["-O2", "-shared", "-o"]).arg(dir.join("bcryptprimitives.dll")).arg(source.join("bcryptprimitives.c")).arg("-ladvapi32"));
+        run(Command::new("gcc")
+            .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
+            .arg(dir.join("master"))
+            .arg(source.join("master.c"))
+            .arg("-ldl"));
+        run(Command::new(MINGW_GCC)
+            .args(["-O2", "-Wall", "-Wextra", "-Werror", "-static", "-o"])
+            .arg(dir.join("master.exe"))
+            .arg(source.join("master.c")));
+        run(Command::new(MINGW_GCC)
+            .args(["-O2", "-shared", "-o"])
+            .arg(dir.join("bcryptprimitives.dll"))
+            .arg(source.join("bcryptprimitives.c"))
+            .arg("-ladvapi32"));
         for model in [&SABB, &ELEMENT] {
             let fmu = root().join(format!("target/fmu/{}.fmu", model.identifier));
             let mut archive = zip::ZipArchive::new(std::fs::File::open(&fmu).expect("the packaged FMU")).unwrap();
@@ -123,7 +134,8 @@ fn arguments(stop: f64, h: f64, set: &str, ramp: &str, model: &Model, extra: &[S
 
 #[test]
 fn win64_binaries_import_only_system_dlls() {
-    let allowed = ["kernel32", "msvcrt", "ucrtbase", "ntdll", "bcrypt", "bcryptprimitives", "ws2_32", "advapi32", "userenv"];
+    let allowed =
+        ["kernel32", "msvcrt", "ucrtbase", "ntdll", "bcrypt", "bcryptprimitives", "ws2_32", "advapi32", "userenv"];
     for model in [&SABB, &ELEMENT] {
         let dll = work().join(format!("{}.dll", model.identifier));
         let dump = run(Command::new("x86_64-w64-mingw32-objdump").arg("-p").arg(&dll));

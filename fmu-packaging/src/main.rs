@@ -20,10 +20,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use sabb::fmi::instance::{Instance, Status};
-use sabb::fmi::FmuInstance;
 use sabb::fmi::variables::{
     self, element, Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_DESCRIPTION, VARIABLES,
 };
+use sabb::fmi::FmuInstance;
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, ZipWriter};
 

@@ -37,9 +37,7 @@ impl Bearing {
         let sigma = self.params().sigma;
         let (stiffness, by_displacement) = match self.params().damping_law {
             DampingLaw::Tangent => (k_t.diagonal(), contact.diagonal_by_displacement),
-            DampingLaw::Secant => {
-                self.secant_and_derivative(q, &angles, &f_b, &k_t, &contact.diagonal_by_displacement)
-            }
+            DampingLaw::Secant => self.secant_and_derivative(q, &angles, &f_b, &k_t, &contact.diagonal_by_displacement),
         };
         let damping = sigma * stiffness;
         let mut d_ft = k_t;
@@ -77,11 +75,8 @@ impl Bearing {
                 q0[k] = 0.0;
                 let k_t0 = self.contact_jacobian_floored(&q0, angles, EXACT_MIN_DEFORMATION).tangent;
                 for m in 0..3 {
-                    derivative[(k, m)] = if m == k {
-                        (k_t[(k, k)] - stiffness[k]) / q[k]
-                    } else {
-                        (k_t[(k, m)] - k_t0[(k, m)]) / q[k]
-                    };
+                    derivative[(k, m)] =
+                        if m == k { (k_t[(k, k)] - stiffness[k]) / q[k] } else { (k_t[(k, m)] - k_t0[(k, m)]) / q[k] };
                 }
             } else {
                 for m in 0..3 {

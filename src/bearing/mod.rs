@@ -13,7 +13,7 @@ pub mod equilibrium;
 pub mod params;
 
 pub use contact::{BallContact, Bearing, ContactJacobian, ContactSummary};
-pub use element::ElementForces;
 pub use dynamics::{Evaluation, InputRamp, Inputs, State};
+pub use element::ElementForces;
 pub use equilibrium::Equilibrium;
 pub use params::{BearingError, BearingParams, DampingLaw};

@@ -304,8 +304,26 @@ mod tests {
     #[test]
     fn every_parameter_reads_back_what_was_set_by_name() {
         let names = [
-            "D_b", "f_ir", "f_or", "alpha_0", "N_b", "M", "K", "sigma", "e", "g", "P_n", "P_irw", "N_irw",
-            "theta0_irw", "P_orw", "N_orw", "theta0_orw", "psi_0", "theta0_s", "damping_law",
+            "D_b",
+            "f_ir",
+            "f_or",
+            "alpha_0",
+            "N_b",
+            "M",
+            "K",
+            "sigma",
+            "e",
+            "g",
+            "P_n",
+            "P_irw",
+            "N_irw",
+            "theta0_irw",
+            "P_orw",
+            "N_orw",
+            "theta0_orw",
+            "psi_0",
+            "theta0_s",
+            "damping_law",
         ];
         for (i, name) in names.iter().enumerate() {
             let mut p = BearingParams::default();

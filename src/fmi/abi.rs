@@ -421,7 +421,10 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
                 return Status::Ok;
             }
             let Some(p) = owned(k, *FMUstate) else {
-                return k.instance.core_mut().fail("fmi2FreeFMUstate", "*FMUstate is not an FMU state of this instance");
+                return k
+                    .instance
+                    .core_mut()
+                    .fail("fmi2FreeFMUstate", "*FMUstate is not an FMU state of this instance");
             };
             k.states.retain(|&q| q != p);
             drop(Box::from_raw(p));
@@ -440,7 +443,10 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     unsafe {
         with(c, "fmi2SerializedFMUstateSize", |k| {
             let Some(p) = owned(k, FMUstate) else {
-                return k.instance.core_mut().fail("fmi2SerializedFMUstateSize", "FMUstate is not an FMU state of this instance");
+                return k
+                    .instance
+                    .core_mut()
+                    .fail("fmi2SerializedFMUstateSize", "FMUstate is not an FMU state of this instance");
             };
             if size.is_null() {
                 return k.instance.core_mut().fail("fmi2SerializedFMUstateSize", "size is NULL");
@@ -464,7 +470,10 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     unsafe {
         with(c, "fmi2SerializeFMUstate", |k| {
             let Some(p) = owned(k, FMUstate) else {
-                return k.instance.core_mut().fail("fmi2SerializeFMUstate", "FMUstate is not an FMU state of this instance");
+                return k
+                    .instance
+                    .core_mut()
+                    .fail("fmi2SerializeFMUstate", "FMUstate is not an FMU state of this instance");
             };
             let status = k.instance.core_mut().serialize_check("fmi2SerializeFMUstate");
             if status != Status::Ok {

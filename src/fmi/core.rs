@@ -348,8 +348,7 @@ pub trait FmuInstance {
     fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status;
     fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status;
     fn get_real_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> Status;
-    fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64])
-        -> Status;
+    fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64]) -> Status;
     fn do_step(&mut self, tc: f64, h: f64) -> Status;
     fn get_fmu_state(&mut self) -> Result<SavedState, Status>;
     fn set_fmu_state(&mut self, state: &SavedState) -> Status;
@@ -385,7 +384,8 @@ pub(crate) fn check_experiment(
         // A tolerance the integrator cannot use is adjusted, not fatal to the run.
         let usable = if tol > 0.0 { tol.clamp(1e-12, 0.1) } else { fallback };
         if usable != tol {
-            warning = Some(format!("fmi2SetupExperiment: tolerance = {tol:e} is outside [1e-12, 0.1]; using {usable:e}"));
+            warning =
+                Some(format!("fmi2SetupExperiment: tolerance = {tol:e} is outside [1e-12, 0.1]; using {usable:e}"));
             tolerance = Some(usable);
         }
     }
@@ -394,7 +394,9 @@ pub(crate) fn check_experiment(
     }
     if let Some(stop) = stop {
         if !(stop.is_finite() && stop >= start) {
-            return Err(refuse(format!("stopTime = {stop} is not allowed: it must be finite and >= startTime = {start}")));
+            return Err(refuse(format!(
+                "stopTime = {stop} is not allowed: it must be finite and >= startTime = {start}"
+            )));
         }
     }
     Ok((tolerance, warning))

@@ -459,13 +459,7 @@ impl FmuInstance for ElementInstance {
         })
     }
 
-    fn get_directional_derivative(
-        &mut self,
-        unknown: &[u32],
-        known: &[u32],
-        seed: &[f64],
-        out: &mut [f64],
-    ) -> Status {
+    fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64]) -> Status {
         self.call("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |s| {
             let mut direction = [0.0; INPUTS];
             for (&r, &ds) in known.iter().zip(seed) {

@@ -9,11 +9,11 @@ use crate::bearing::dynamics::{displacement, shaft_angle, velocity};
 use crate::bearing::{BearingParams, Evaluation, Inputs, State};
 use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, SolverSettings, DEFAULT_TOLERANCE};
 
-pub use super::core::{mask, Logger, Phase, Status, StatusKind};
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
     physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal,
 };
+pub use super::core::{mask, Logger, Phase, Status, StatusKind};
 use super::state::{FmuState, SavedState};
 use super::variables::{lookup, vr, Causality, Kind, VariableInfo};
 
@@ -52,9 +52,10 @@ impl Config {
     fn solver_settings(&self) -> SolverSettings {
         match self.solver_kind {
             1 => SolverSettings::FixedRk4 { step: self.rk4_step },
-            2 => {
-                SolverSettings::Bdf { tolerance: self.tolerance.unwrap_or(self.default_tolerance), max_step: self.max_step }
-            }
+            2 => SolverSettings::Bdf {
+                tolerance: self.tolerance.unwrap_or(self.default_tolerance),
+                max_step: self.max_step,
+            },
             _ => SolverSettings::Adaptive {
                 tolerance: self.tolerance.unwrap_or(self.default_tolerance),
                 max_step: self.max_step,
@@ -126,11 +127,6 @@ impl Instance {
 
     // ---------------------------------------------------------------- life cycle
 
-
-
-
-
-
     /// Builds the simulation (static equilibrium) if the configuration changed.
     fn ensure_simulation(&mut self) -> Result<(), Refusal> {
         if !self.stale && self.sim.is_some() {
@@ -162,7 +158,8 @@ impl Instance {
 
     /// Whether the instance has finished initialization and taken no step yet.
     fn at_initial_equilibrium(&self) -> bool {
-        self.core.phase == Phase::StepComplete && self.sim.as_ref().is_some_and(|sim| sim.time() == self.config.start_time)
+        self.core.phase == Phase::StepComplete
+            && self.sim.as_ref().is_some_and(|sim| sim.time() == self.config.start_time)
     }
 
     pub fn time(&self) -> f64 {
@@ -288,9 +285,6 @@ impl Instance {
         })
     }
 
-
-
-
     /// Sets input or parameter `v`, already checked, to `value`.
     fn apply(config: &mut Config, inputs: &mut Inputs, rates: &mut Inputs, v: &VariableInfo, value: f64) {
         if config.params.set(v.name, value) {
@@ -346,8 +340,6 @@ impl Instance {
 
     // ------------------------------------------------------ input and output derivatives
 
-
-
     fn output_derivative(&mut self, r: u32) -> Result<f64, Refusal> {
         let o = self.current_outputs()?;
         let sim = self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))?;
@@ -379,15 +371,7 @@ impl Instance {
 
     // ----------------------------------------------------------------- stepping
 
-
-
-
-
-
-
     // -------------------------------------------------------------- FMU state
-
-
 
     /// A state that came from bytes must be one this FMU could have produced.
     fn check_restorable(state: &FmuState) -> Result<(), Refusal> {
@@ -416,8 +400,6 @@ impl Instance {
         }
         Ok(())
     }
-
-
 }
 
 impl HasCore for Instance {

@@ -42,8 +42,14 @@ pub const SCHEMES: [Scheme; 4] =
 /// `grid` s over `duration` s: δ at each point.
 pub fn reference(sigma: f64, duration: f64, grid: f64) -> Vec<[f64; 3]> {
     let shaft = Fmu::new("reference");
-    let case =
-        [("F_x", LOAD[0]), ("F_y", LOAD[1]), ("F_z", LOAD[2]), ("omega_s", OMEGA_S), ("sigma", sigma), ("tolerance", 1e-10)];
+    let case = [
+        ("F_x", LOAD[0]),
+        ("F_y", LOAD[1]),
+        ("F_z", LOAD[2]),
+        ("omega_s", OMEGA_S),
+        ("sigma", sigma),
+        ("tolerance", 1e-10),
+    ];
     assert_eq!(shaft.set(&case), OK);
     shaft.initialize();
     let n = (duration / grid).round() as usize;
@@ -139,10 +145,17 @@ pub fn coupled(scheme: Scheme, sigma: f64, h: f64, duration: f64, q0: [f64; 3]) 
         let t = k as f64 * h;
         let (q_new, v_new) = match scheme {
             Scheme::Jacobi | Scheme::GaussSeidel => {
-                let e = if scheme == Scheme::Jacobi { exchange(&element, &q_last, &v_last) } else { exchange(&element, &q, &v) };
+                let e = if scheme == Scheme::Jacobi {
+                    exchange(&element, &q_last, &v_last)
+                } else {
+                    exchange(&element, &q, &v)
+                };
                 let (force, rate) = external(&q, t);
                 let a = (force - e.force) / MASS;
-                (q + v * h + a * (0.5 * h * h) + rate * (h * h * h / (6.0 * MASS)), v + a * h + rate * (0.5 * h * h / MASS))
+                (
+                    q + v * h + a * (0.5 * h * h) + rate * (h * h * h / (6.0 * MASS)),
+                    v + a * h + rate * (0.5 * h * h / MASS),
+                )
             }
             Scheme::LinearImplicit => linear_step(&q, &v, &exchange(&element, &q, &v), &Vector3::zeros(), t, h),
             Scheme::LinearImplicitCorrected => {
