@@ -132,7 +132,7 @@ pub struct Simulation {
 
 impl Simulation {
     /// Validates the parameters and starts at the static equilibrium for `inputs`
-    /// at time `t0`, with zero velocity (MODEL.md §2).
+    /// at time `t0`, with zero velocity (docs/model.md §5).
     pub fn at_equilibrium(
         params: BearingParams,
         inputs: Inputs,

@@ -1,5 +1,5 @@
-//! The paper's model, checked claim by claim (issue 2's "must show" list and
-//! the reference values of MODEL.md §6).
+//! The paper's model, checked claim by claim (the claims the FMU must show and
+//! the reference values of docs/model.md §5).
 
 use nalgebra::Vector3;
 use sabb::bearing::dynamics::{displacement, shaft_angle};
@@ -358,7 +358,7 @@ fn acceleration_just_after_a_contact_onset_is_accurate() {
 /// The accuracy of the default tolerance must not depend on where the balls happen to
 /// be: B1 of BENCHMARKS.md (σ = 0.0025 s) at two cage phases ψ0, communication step
 /// 1e-4 s, max|a − a_ref|/std(a_ref) per axis over 0.5–1 s against tolerance 1e-10, below
-/// the 1e-2 of issue 4. Measured: 5.3e-3 and 3.7e-3; 1.2e-2 and 1.5e-2 while a step
+/// the 1e-2 target of BENCHMARKS.md. Measured: 5.3e-3 and 3.7e-3; 1.2e-2 and 1.5e-2 while a step
 /// ending just past a contact onset was judged on its embedded estimate alone.
 #[test]
 fn acceleration_is_accurate_at_every_cage_phase() {

@@ -1,4 +1,4 @@
-//! The characteristic frequencies the paper reports (MODEL.md §5) appear as
+//! The characteristic frequencies the paper reports (docs/model.md §10) appear as
 //! lines in the acceleration spectra: ω_s = 50 rad/s, e = 20 mm,
 //! F = (0, 8000, 1000) N, 5 s simulated, the first second discarded.
 

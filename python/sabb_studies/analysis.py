@@ -1,4 +1,4 @@
-"""Spectra, characteristic frequencies (MODEL.md §5) and the metrics of a run."""
+"""Spectra, characteristic frequencies (docs/model.md §10) and the metrics of a run."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ def cage_ratio(f_or: float = 2.965) -> float:
 
 
 def characteristic_frequencies(omega_s: float, n_b: int, n_irw: int = 0, n_orw: int = 0) -> dict[str, float]:
-    """The lines of MODEL.md §5 in Hz, by name."""
+    """The lines of docs/model.md §10 in Hz, by name."""
     ws, wc = omega_s, cage_ratio() * omega_s
     hz = 1.0 / (2.0 * math.pi)
     lines = {"ω_s": ws * hz, "ω_c·N_b": wc * n_b * hz}

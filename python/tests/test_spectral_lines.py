@@ -1,4 +1,4 @@
-"""MODEL.md §5: the characteristic lines appear in the acceleration spectra of the
+"""docs/model.md §10: the characteristic lines appear in the acceleration spectra of the
 studies that should show them, simulated through the FMU (fmpy)."""
 
 import math

@@ -1,5 +1,5 @@
 //! The contact law: ball kinematics, clearance and waviness, Hertz contact,
-//! restoring force and stiffness (eq. 1–19 of the paper, MODEL.md §2).
+//! restoring force and stiffness (eq. 1–19 of the paper, docs/model.md §2–3).
 //!
 //! Every ball angle is ψ_c + φ_k with φ_k = π·k/N_b, k = 0..2N_b: even k are
 //! row 1, odd k row 2 (eq. 11). The trigonometry of φ_k (and of N_w·φ_k for
@@ -473,7 +473,7 @@ impl Bearing {
 
     /// The stiffness terms of a ball: g = Q/A_ij, h = (dQ/dδ − g)/A_ij² and
     /// d = (δr sin ψ, δr cos ψ, (−1)^i δz), so that its force is g·d (eq. 13) and its
-    /// tangent stiffness g·J + h·d dᵀ (MODEL.md §2).
+    /// tangent stiffness g·J + h·d dᵀ (docs/model.md §3).
     #[inline(always)]
     fn stiffness_terms(&self, b: &BallState) -> (f64x2, f64x2, Lanes3) {
         // g = √δ·K·δ/A_ij and h = √δ·(1.5·K − K·δ/A_ij)/A_ij²: everything but the last
@@ -529,7 +529,7 @@ impl Bearing {
         (sum_lanes3(&f), sum_lanes3(&diag))
     }
 
-    /// F_b and the full tangent stiffness ∂F_b/∂q (MODEL.md §2, closed form).
+    /// F_b and the full tangent stiffness ∂F_b/∂q (docs/model.md §3, closed form).
     pub fn restoring_force_and_tangent(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Matrix3<f64>) {
         let out = self.contact_jacobian(q, theta_s);
         (out.force, out.tangent)
@@ -652,7 +652,7 @@ impl Bearing {
         self.restoring_force_and_tangent(q, theta_s).1
     }
 
-    /// Secant stiffness k_k = F_bk/q_k of eq. 16–19, regularised as in MODEL.md §2:
+    /// Secant stiffness k_k = F_bk/q_k of eq. 16–19, regularised as in docs/model.md §3:
     /// k_k = (F_bk(q) − F_bk(q with q_k = 0))/q_k, and the tangent diagonal where
     /// |q_k| is too small for the difference to carry information.
     pub fn secant_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
@@ -769,7 +769,7 @@ mod tests {
         assert_eq!(f, Vector3::zeros());
     }
 
-    /// F_b of eq. 4–13 written out one ball at a time, as MODEL.md prints it.
+    /// F_b of eq. 4–13 written out one ball at a time, as docs/model.md writes it.
     fn restoring_force_as_printed(p: &BearingParams, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
         let a = (p.f_ir + p.f_or - 1.0) * p.d_b;
         let omega_ratio = (p.f_or - 1.0) / (2.0 * p.f_or - 1.0);

@@ -1,4 +1,4 @@
-//! Bearing parameters (MODEL.md §3, the paper's Table 2 for BRF30) and their validation.
+//! Bearing parameters (docs/model.md §4, the paper's Table 2 for BRF30) and their validation.
 
 use std::fmt;
 
@@ -12,7 +12,7 @@ pub const MAX_LOBES: usize = 1000;
 pub enum DampingLaw {
     /// C = σ·diag(∂F_b/∂q): the tangent ("linearized") stiffness of Lim & Singh. The default.
     Tangent,
-    /// C = σ·k_secant, the literal eq. 16–19, regularised as in MODEL.md §2.
+    /// C = σ·k_secant, the literal eq. 16–19, regularised as in docs/model.md §3.
     Secant,
 }
 
@@ -76,7 +76,7 @@ pub struct BearingParams {
     pub psi_0: f64,
     /// Initial shaft angle θ0_s (rad).
     pub theta0_s: f64,
-    /// Damping law (MODEL.md §2).
+    /// Damping law (docs/model.md §6).
     pub damping_law: DampingLaw,
 }
 

@@ -13,10 +13,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use super::core::{mask, FmuInstance, Logger, Status, StatusKind};
+use super::core::{mask, FmuInstance, Logger, SavedState, Status, StatusKind};
 use super::element::ElementInstance;
 use super::instance::Instance;
-use super::state::SavedState;
 use super::variables::{element, GUID};
 
 /// Marks a live component; cleared when it is freed.

@@ -7,7 +7,6 @@
 
 use crate::bearing::{BearingError, BearingParams};
 
-use super::state::SavedState;
 use super::variables::{Causality, Kind, VariableInfo, LOG_CATEGORIES};
 
 /// The states of the FMI 2.0 co-simulation state machine (standard §4.2.4).
@@ -99,6 +98,18 @@ pub(crate) fn refuse(message: impl Into<String>) -> Refusal {
 }
 
 pub(crate) type Outcome = Result<Status, Refusal>;
+
+/// A captured FMU state of either FMU (sabb's `FmuState`, the element's `ElementState`),
+/// as the ABI hands it out and takes it back.
+pub trait Snapshot: std::any::Any {
+    /// The serialized form, with header and checksum (state.rs).
+    fn serialize(&self) -> Vec<u8>;
+    /// For the instance that takes it back, to see that it is one of its own kind.
+    fn as_any(&self) -> &dyn std::any::Any;
+}
+
+/// What fmi2GetFMUstate hands out.
+pub type SavedState = Box<dyn Snapshot>;
 
 /// The parts of an instance that do not depend on the model.
 pub struct Core {

@@ -11,7 +11,8 @@ use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded, mask,
     physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal, Status,
 };
-use super::state::{frame, unframe, DecodeError, Decoder, Encoder, SavedState};
+use super::core::{SavedState, Snapshot};
+use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
 use super::variables::element::{lookup, vr, GUID};
 use super::variables::{Causality, Kind, VariableInfo};
 
@@ -519,7 +520,7 @@ impl FmuInstance for ElementInstance {
     fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
         let mut out = None;
         let status = self.call("fmi2GetFMUstate", mask::FMU_STATE, |s| {
-            out = Some(SavedState::Element(s.state()));
+            out = Some(Box::new(s.state()) as SavedState);
             Ok(Status::Ok)
         });
         out.ok_or(status)
@@ -527,7 +528,7 @@ impl FmuInstance for ElementInstance {
 
     fn set_fmu_state(&mut self, state: &SavedState) -> Status {
         self.call("fmi2SetFMUstate", mask::FMU_STATE, |s| {
-            let SavedState::Element(state) = state else {
+            let Some(state) = state.as_any().downcast_ref::<ElementState>() else {
                 return Err(refuse("the FMU state is not one of sabb_element's"));
             };
             Self::check_restorable(state)?;
@@ -551,10 +552,20 @@ impl FmuInstance for ElementInstance {
         let status = self.call("fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
             let state = ElementState::deserialize(bytes).map_err(refuse)?;
             Self::check_restorable(&state)?;
-            out = Some(SavedState::Element(state));
+            out = Some(Box::new(state) as SavedState);
             Ok(Status::Ok)
         });
         out.ok_or(status)
+    }
+}
+
+impl Snapshot for ElementState {
+    fn serialize(&self) -> Vec<u8> {
+        ElementState::serialize(self)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
     }
 }
 

@@ -6,63 +6,18 @@
 use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, velocity};
-use crate::bearing::{BearingParams, Evaluation, Inputs, State};
-use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, SolverSettings, DEFAULT_TOLERANCE};
+use crate::bearing::{Evaluation, Inputs, State};
+use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, DEFAULT_TOLERANCE};
 
+use super::core::SavedState;
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
     physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal,
 };
 pub use super::core::{mask, Logger, Phase, Status, StatusKind};
-use super::state::{FmuState, SavedState};
+pub use super::sabb_state::Config;
+use super::sabb_state::FmuState;
 use super::variables::{lookup, vr, Causality, Kind, VariableInfo};
-
-/// Everything set before initialization that the run depends on.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Config {
-    pub params: BearingParams,
-    /// 0: RODAS4P (adaptive), 1: RK4 (fixed step), 2: BDF (adaptive).
-    pub solver_kind: i32,
-    pub rk4_step: f64,
-    pub max_step: f64,
-    /// From fmi2SetupExperiment, when defined.
-    pub tolerance: Option<f64>,
-    /// The parameter `tolerance`: used when fmi2SetupExperiment defines none.
-    pub default_tolerance: f64,
-    pub start_time: f64,
-    pub stop_time: Option<f64>,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Self {
-            params: BearingParams::default(),
-            solver_kind: 0,
-            rk4_step: 1e-6,
-            max_step: 1.0,
-            tolerance: None,
-            default_tolerance: DEFAULT_TOLERANCE,
-            start_time: 0.0,
-            stop_time: None,
-        }
-    }
-}
-
-impl Config {
-    fn solver_settings(&self) -> SolverSettings {
-        match self.solver_kind {
-            1 => SolverSettings::FixedRk4 { step: self.rk4_step },
-            2 => SolverSettings::Bdf {
-                tolerance: self.tolerance.unwrap_or(self.default_tolerance),
-                max_step: self.max_step,
-            },
-            _ => SolverSettings::Adaptive {
-                tolerance: self.tolerance.unwrap_or(self.default_tolerance),
-                max_step: self.max_step,
-            },
-        }
-    }
-}
 
 /// Step of the central difference along the trajectory for output derivatives (s).
 const DERIVATIVE_STEP: f64 = 1e-7;
@@ -609,14 +564,15 @@ impl FmuInstance for Instance {
         let mut out = None;
         let status = self.call("fmi2GetFMUstate", mask::FMU_STATE, |s| {
             let simulation = if s.stale { None } else { s.sim.as_ref().map(|sim| sim.snapshot().clone()) };
-            out = Some(SavedState::Shaft(FmuState {
+            let state = FmuState {
                 phase: s.core.phase,
                 config: s.config.clone(),
                 inputs: s.inputs,
                 rates: s.rates,
                 last_successful_time: s.core.last_successful_time,
                 simulation,
-            }));
+            };
+            out = Some(Box::new(state) as SavedState);
             Ok(Status::Ok)
         });
         out.ok_or(status)
@@ -625,7 +581,7 @@ impl FmuInstance for Instance {
     /// Restores a captured state (fmi2SetFMUstate); also leads out of the error state.
     fn set_fmu_state(&mut self, state: &SavedState) -> Status {
         self.call("fmi2SetFMUstate", mask::FMU_STATE, |s| {
-            let SavedState::Shaft(state) = state else {
+            let Some(state) = state.as_any().downcast_ref::<FmuState>() else {
                 return Err(refuse("the FMU state is not one of sabb's"));
             };
             Self::check_restorable(state)?;
@@ -659,7 +615,7 @@ impl FmuInstance for Instance {
         let status = self.call("fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
             let state = FmuState::deserialize(bytes).map_err(refuse)?;
             Self::check_restorable(&state)?;
-            out = Some(SavedState::Shaft(state));
+            out = Some(Box::new(state) as SavedState);
             Ok(Status::Ok)
         });
         out.ok_or(status)

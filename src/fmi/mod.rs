@@ -5,15 +5,18 @@
 //! - [`variables`]: the variable tables (generated from modelDescription/*.toml);
 //! - [`core`]: what both FMUs share — state machine, statuses, logging, argument
 //!   checks, and [`FmuInstance`], the interface the ABI drives;
-//! - [`instance`]: one sabb instance (the shaft on its bearing, integrated in time);
+//! - [`instance`]: one sabb instance (the shaft on its bearing, integrated in time), and
+//!   [`sabb_state`], its configuration and FMU state;
 //! - [`element`]: one sabb_element instance (the force element);
-//! - [`state`]: FMU state snapshots and their serialized, checksummed form;
+//! - [`state`]: the serialized, checksummed frame of both FMUs' states;
 //! - `abi`: the exported `extern "C"` functions, thin wrappers over [`FmuInstance`].
 
+#[allow(unsafe_code)]
 mod abi;
 pub mod core;
 pub mod element;
 pub mod instance;
+pub mod sabb_state;
 pub mod state;
 pub mod variables;
 

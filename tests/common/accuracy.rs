@@ -1,4 +1,4 @@
-//! The accuracy measure of BENCHMARKS.md and issue 4, max|x − x_ref| / std(x_ref): one
+//! The accuracy measure of BENCHMARKS.md, max|x − x_ref| / std(x_ref): one
 //! definition for the benches, the examples and the tests.
 
 /// The standard deviation of `x` (of all of it, not a sample estimate).

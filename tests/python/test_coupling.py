@@ -140,3 +140,8 @@ def test_the_fmpy_master_with_a_rigid_rotor_reproduces_sabb(partners, sigma):
 
     error = main(h=1e-5, sigma=sigma, duration=0.02, rotor_fmu=partners["rigid_rotor"])
     assert np.all(error <= 1e-2), error
+
+
+def test_the_import_graph_in_docs_is_current_and_has_no_cycle():
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "import_graph.py"), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

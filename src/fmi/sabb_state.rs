@@ -1,0 +1,288 @@
+//! What makes up a sabb instance's state: the configuration set before initialization
+//! ([`Config`]) and the snapshot `fmi2GetFMUstate` captures ([`FmuState`]), with its
+//! serialized payload (the frame around it is state.rs's).
+
+use std::any::Any;
+
+use crate::bearing::{BearingParams, DampingLaw, InputRamp, Inputs, State};
+use crate::simulation::{Snapshot, SolverSettings, DEFAULT_TOLERANCE};
+use crate::solver::{Bdf, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
+
+use super::core::{Phase, Snapshot as SavedSnapshot};
+use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
+use super::variables::GUID;
+
+/// Everything set before initialization that the run depends on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    pub params: BearingParams,
+    /// 0: RODAS4P (adaptive), 1: RK4 (fixed step), 2: BDF (adaptive).
+    pub solver_kind: i32,
+    pub rk4_step: f64,
+    pub max_step: f64,
+    /// From fmi2SetupExperiment, when defined.
+    pub tolerance: Option<f64>,
+    /// The parameter `tolerance`: used when fmi2SetupExperiment defines none.
+    pub default_tolerance: f64,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            params: BearingParams::default(),
+            solver_kind: 0,
+            rk4_step: 1e-6,
+            max_step: 1.0,
+            tolerance: None,
+            default_tolerance: DEFAULT_TOLERANCE,
+            start_time: 0.0,
+            stop_time: None,
+        }
+    }
+}
+
+impl Config {
+    pub(crate) fn solver_settings(&self) -> SolverSettings {
+        match self.solver_kind {
+            1 => SolverSettings::FixedRk4 { step: self.rk4_step },
+            2 => SolverSettings::Bdf {
+                tolerance: self.tolerance.unwrap_or(self.default_tolerance),
+                max_step: self.max_step,
+            },
+            _ => SolverSettings::Adaptive {
+                tolerance: self.tolerance.unwrap_or(self.default_tolerance),
+                max_step: self.max_step,
+            },
+        }
+    }
+}
+
+/// Everything that makes up a sabb instance's state, as `fmi2GetFMUstate` captures it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FmuState {
+    pub phase: Phase,
+    pub config: Config,
+    pub inputs: Inputs,
+    pub rates: Inputs,
+    pub last_successful_time: f64,
+    pub simulation: Option<Snapshot>,
+}
+
+impl SavedSnapshot for FmuState {
+    fn serialize(&self) -> Vec<u8> {
+        FmuState::serialize(self)
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+impl FmuState {
+    /// The serialized form, with header and checksum.
+    pub fn serialize(&self) -> Vec<u8> {
+        let mut payload = Encoder(Vec::with_capacity(512));
+        self.encode(&mut payload);
+        frame(GUID, &payload.0)
+    }
+
+    /// Reads a serialized state, refusing anything that is not exactly one of ours.
+    pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let mut payload = Decoder { bytes: unframe(GUID, bytes)? };
+        let state = Self::decode(&mut payload)?;
+        if !payload.bytes.is_empty() {
+            return Err("the serialized state has trailing bytes");
+        }
+        Ok(state)
+    }
+
+    fn encode(&self, e: &mut Encoder) {
+        e.u8(self.phase as u8);
+        let c = &self.config;
+        let p = &c.params;
+        for v in [p.d_b, p.f_ir, p.f_or, p.alpha_0, p.mass, p.k_contact, p.sigma, p.e, p.g, p.p_n, p.p_irw] {
+            e.f64(v);
+        }
+        e.f64(p.theta0_irw);
+        e.f64(p.p_orw);
+        e.f64(p.theta0_orw);
+        e.f64(p.psi_0);
+        e.f64(p.theta0_s);
+        e.u64(p.n_b as u64);
+        e.u64(p.n_irw as u64);
+        e.u64(p.n_orw as u64);
+        e.i64(p.damping_law.code() as i64);
+        e.i64(c.solver_kind as i64);
+        e.f64(c.rk4_step);
+        e.f64(c.max_step);
+        e.optional(c.tolerance);
+        e.f64(c.default_tolerance);
+        e.f64(c.start_time);
+        e.optional(c.stop_time);
+        e.inputs(&self.inputs);
+        e.inputs(&self.rates);
+        e.f64(self.last_successful_time);
+        match &self.simulation {
+            None => e.u8(0),
+            Some(s) => {
+                e.u8(1);
+                e.f64(s.time);
+                e.state(&s.state);
+                e.f64(s.inputs.t0);
+                e.inputs(&s.inputs.value);
+                e.inputs(&s.inputs.rate);
+                match &s.solver {
+                    Solver::Rosenbrock(r) => {
+                        e.u8(0);
+                        e.f64(r.rtol);
+                        e.state(&r.atol);
+                        e.f64(r.max_step);
+                        e.f64(r.next_step);
+                        e.f64(r.accepted_step);
+                        e.f64(r.accepted_error);
+                    }
+                    Solver::Rk4(r) => {
+                        e.u8(1);
+                        e.f64(r.step);
+                    }
+                    Solver::Bdf(b) => {
+                        e.u8(2);
+                        e.f64(b.rtol);
+                        e.state(&b.atol);
+                        e.f64(b.max_step);
+                        for row in &b.differences {
+                            e.state(row);
+                        }
+                        e.u64(b.order as u64);
+                        e.f64(b.h);
+                        e.u64(b.equal_steps as u64);
+                        for column in b.jacobian.column_iter() {
+                            e.state(&column.into_owned());
+                        }
+                        e.u8(b.jacobian_is_current as u8);
+                    }
+                }
+                for v in [
+                    s.stats.accepted_steps,
+                    s.stats.rejected_steps,
+                    s.stats.rhs_evaluations,
+                    s.stats.jacobian_evaluations,
+                ] {
+                    e.u64(v);
+                }
+            }
+        }
+    }
+
+    fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
+        let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
+        let mut f = [0.0; 11];
+        for v in f.iter_mut() {
+            *v = d.f64()?;
+        }
+        let theta0_irw = d.f64()?;
+        let p_orw = d.f64()?;
+        let theta0_orw = d.f64()?;
+        let psi_0 = d.f64()?;
+        let theta0_s = d.f64()?;
+        let n_b = d.usize()?;
+        let n_irw = d.usize()?;
+        let n_orw = d.usize()?;
+        let damping_law = i32::try_from(d.i64()?)
+            .ok()
+            .and_then(DampingLaw::from_code)
+            .ok_or("the serialized state has an unknown damping law")?;
+        let params = BearingParams {
+            d_b: f[0],
+            f_ir: f[1],
+            f_or: f[2],
+            alpha_0: f[3],
+            mass: f[4],
+            k_contact: f[5],
+            sigma: f[6],
+            e: f[7],
+            g: f[8],
+            p_n: f[9],
+            p_irw: f[10],
+            n_b,
+            n_irw,
+            theta0_irw,
+            p_orw,
+            n_orw,
+            theta0_orw,
+            psi_0,
+            theta0_s,
+            damping_law,
+        };
+        let solver_kind = i32::try_from(d.i64()?).map_err(|_| "the serialized solver kind is out of range")?;
+        let config = Config {
+            params,
+            solver_kind,
+            rk4_step: d.f64()?,
+            max_step: d.f64()?,
+            tolerance: d.optional()?,
+            default_tolerance: d.f64()?,
+            start_time: d.f64()?,
+            stop_time: d.optional()?,
+        };
+        let inputs = d.inputs()?;
+        let rates = d.inputs()?;
+        let last_successful_time = d.f64()?;
+        let simulation = match d.u8()? {
+            0 => None,
+            1 => {
+                let time = d.f64()?;
+                let state = d.state()?;
+                let inputs = InputRamp { t0: d.f64()?, value: d.inputs()?, rate: d.inputs()? };
+                let solver = match d.u8()? {
+                    0 => Solver::Rosenbrock(Rosenbrock {
+                        rtol: d.f64()?,
+                        atol: d.state()?,
+                        max_step: d.f64()?,
+                        next_step: d.f64()?,
+                        accepted_step: d.f64()?,
+                        accepted_error: d.f64()?,
+                    }),
+                    1 => Solver::Rk4(Rk4 { step: d.f64()? }),
+                    2 => {
+                        let mut b = Bdf::new(d.f64()?, State::zeros());
+                        b.atol = d.state()?;
+                        b.max_step = d.f64()?;
+                        for row in b.differences.iter_mut() {
+                            *row = d.state()?;
+                        }
+                        b.order = usize::try_from(d.u64()?).map_err(|_| "the serialized BDF order is out of range")?;
+                        if b.order > BDF_MAX_ORDER {
+                            return Err("the serialized BDF order is out of range");
+                        }
+                        b.h = d.f64()?;
+                        b.equal_steps =
+                            usize::try_from(d.u64()?).map_err(|_| "the serialized BDF step count is out of range")?;
+                        for m in 0..b.jacobian.ncols() {
+                            let column = d.state()?;
+                            b.jacobian.set_column(m, &column);
+                        }
+                        b.jacobian_is_current = match d.u8()? {
+                            0 => false,
+                            1 => true,
+                            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+                        };
+                        Solver::Bdf(b)
+                    }
+                    _ => return Err("the serialized state has an unknown solver"),
+                };
+                let stats = Stats {
+                    accepted_steps: d.u64()?,
+                    rejected_steps: d.u64()?,
+                    rhs_evaluations: d.u64()?,
+                    jacobian_evaluations: d.u64()?,
+                };
+                Some(Snapshot { time, state, inputs, solver, stats })
+            }
+            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+        };
+        Ok(Self { phase, config, inputs, rates, last_successful_time, simulation })
+    }
+}
