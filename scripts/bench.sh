@@ -9,6 +9,9 @@ cargo bench --bench performance --no-run
 pin=()
 command -v taskset >/dev/null && pin=(taskset -c 0)
 "${pin[@]}" cargo bench --bench performance -- --write BENCHMARKS.md
+# The force element's exchange and Jacobian (sabb_element.fmu), appended.
+cargo bench --bench element --no-run
+"${pin[@]}" cargo bench --quiet --bench element >> BENCHMARKS.md
 # diffsol against this crate's integrators (STYLE.md): its own workspace, so the test
 # suite never builds diffsol; appended to the same file.
 cargo build --release --quiet --manifest-path compare/diffsol/Cargo.toml

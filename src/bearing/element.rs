@@ -13,6 +13,18 @@ use nalgebra::{Matrix3, Vector3};
 use super::contact::{Angles, Bearing, EXACT_MIN_DEFORMATION, SECANT_MIN_DISPLACEMENT};
 use super::params::DampingLaw;
 
+/// The force element's forces at one configuration, without their derivatives: what an
+/// exchange needs, at the cost of one right-hand side of sabb's equations of motion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ElementForce {
+    /// Ball restoring force F_b (N), eq. 13.
+    pub restoring_force: Vector3<f64>,
+    /// Total force F_t = F_b + C·v (N).
+    pub transmitted_force: Vector3<f64>,
+    /// The damping coefficients, the diagonal of C = ∂F_t/∂v (N·s/m).
+    pub damping: Vector3<f64>,
+}
+
 /// The force element's outputs at one configuration, with their partial derivatives.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ElementForces {
@@ -29,6 +41,19 @@ pub struct ElementForces {
 }
 
 impl Bearing {
+    /// F_b, F_t and C at shaft angle θ_s, as the equations of motion form them
+    /// ([`Bearing::evaluate`]).
+    pub fn element_force(&self, q: &Vector3<f64>, v: &Vector3<f64>, theta_s: f64) -> ElementForce {
+        let angles = self.angles(theta_s);
+        let (f_b, diagonal) = self.restoring_force_and_tangent_diagonal_at(q, &angles);
+        let stiffness = match self.params().damping_law {
+            DampingLaw::Tangent => diagonal,
+            DampingLaw::Secant => self.secant_from(q, &angles, &f_b, &diagonal),
+        };
+        let damping = self.params().sigma * stiffness;
+        ElementForce { restoring_force: f_b, transmitted_force: f_b + damping.component_mul(v), damping }
+    }
+
     /// F_b, F_t and their exact derivatives in q and v at shaft angle θ_s.
     pub fn element_forces(&self, q: &Vector3<f64>, v: &Vector3<f64>, theta_s: f64) -> ElementForces {
         let angles = self.angles(theta_s);
@@ -113,6 +138,18 @@ mod tests {
             let fd = central_difference(|x| bearing.element_forces(x, &v, theta).transmitted_force, &q, 1e-11);
             let scale = e.stiffness.abs().max();
             assert!((e.stiffness - fd).abs().max() <= 1e-6 * scale, "{law:?}: {} vs {fd}", e.stiffness);
+        }
+    }
+
+    #[test]
+    fn the_force_alone_is_the_force_with_derivatives() {
+        for law in [DampingLaw::Tangent, DampingLaw::Secant] {
+            let bearing = Bearing::new(BearingParams { damping_law: law, ..BearingParams::default() });
+            let (q, v, theta) = (Vector3::new(1.3e-6, 17e-6, 3e-6), Vector3::new(2e-3, -1e-3, 4e-3), 0.37);
+            let (cheap, full) = (bearing.element_force(&q, &v, theta), bearing.element_forces(&q, &v, theta));
+            assert!((cheap.restoring_force - full.restoring_force).norm() <= 1e-12 * full.restoring_force.norm());
+            assert!((cheap.transmitted_force - full.transmitted_force).norm() <= 1e-12 * full.transmitted_force.norm());
+            assert!((cheap.damping - full.damping).norm() <= 1e-12 * full.damping.norm());
         }
     }
 

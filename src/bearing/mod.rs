@@ -14,6 +14,6 @@ pub mod params;
 
 pub use contact::{BallContact, Bearing, ContactJacobian, ContactSummary};
 pub use dynamics::{Evaluation, InputRamp, Inputs, State};
-pub use element::ElementForces;
+pub use element::{ElementForce, ElementForces};
 pub use equilibrium::Equilibrium;
 pub use params::{BearingError, BearingParams, DampingLaw};

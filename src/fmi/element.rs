@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 
-use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForces};
+use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces};
 
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded, mask,
@@ -40,10 +40,12 @@ pub struct ElementState {
     pub last_successful_time: f64,
 }
 
-/// What the element computes at the current inputs, kept until they change.
+/// What the element computes at the current inputs, kept until they change: the forces
+/// always, the derivatives and the contact summary when an output needs them.
 #[derive(Clone, Copy, Debug)]
 struct Evaluated {
-    forces: ElementForces,
+    force: ElementForce,
+    derivatives: Option<ElementForces>,
     summary: Option<ContactSummary>,
 }
 
@@ -130,10 +132,20 @@ impl ElementInstance {
     fn evaluated(&mut self) -> &mut Evaluated {
         if self.evaluated.is_none() {
             let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
-            let forces = self.bearing().element_forces(&q, &v, theta);
-            self.evaluated = Some(Evaluated { forces, summary: None });
+            let force = self.bearing().element_force(&q, &v, theta);
+            self.evaluated = Some(Evaluated { force, derivatives: None, summary: None });
         }
         self.evaluated.as_mut().expect("just evaluated")
+    }
+
+    fn derivatives(&mut self) -> ElementForces {
+        if let Some(d) = self.evaluated().derivatives {
+            return d;
+        }
+        let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
+        let d = self.bearing().element_forces(&q, &v, theta);
+        self.evaluated().derivatives = Some(d);
+        d
     }
 
     fn summary(&mut self) -> ContactSummary {
@@ -151,7 +163,13 @@ impl ElementInstance {
     fn output_at(bearing: &Bearing, u: &[f64; INPUTS], theta: f64, r: u32) -> f64 {
         let (q, v) = (displacement(u), velocity(u));
         let e = bearing.element_forces(&q, &v, theta);
-        Self::force_output(&e, r)
+        let force = ElementForce {
+            restoring_force: e.restoring_force,
+            transmitted_force: e.transmitted_force,
+            damping: e.damping,
+        };
+        Self::force_output(&force, r)
+            .or_else(|| Self::stiffness_output(&e, r))
             .or_else(|| match r {
                 vr::THETA_S => Some(theta),
                 vr::OMEGA_C => Some(bearing.cage_speed(u[6])),
@@ -161,13 +179,12 @@ impl ElementInstance {
             .unwrap_or(f64::NAN)
     }
 
-    /// The outputs that come from [`ElementForces`] alone.
-    fn force_output(e: &ElementForces, r: u32) -> Option<f64> {
+    /// The outputs that come from the forces alone.
+    fn force_output(e: &ElementForce, r: u32) -> Option<f64> {
         let i = |first: u32| (r - first) as usize;
         Some(match r {
             vr::FB_X..=vr::FB_Z => e.restoring_force[i(vr::FB_X)],
             vr::FT_X..=vr::FT_Z => e.transmitted_force[i(vr::FT_X)],
-            vr::KT_XX..=vr::KT_ZZ => e.stiffness[(i(vr::KT_XX) / 3, i(vr::KT_XX) % 3)],
             vr::CT_XX..=vr::CT_ZZ => {
                 let (row, column) = (i(vr::CT_XX) / 3, i(vr::CT_XX) % 3);
                 if row == column {
@@ -178,6 +195,17 @@ impl ElementInstance {
             }
             _ => return None,
         })
+    }
+
+    /// The stiffness outputs kt_ij = ∂Ft_i/∂δ_j.
+    fn stiffness_output(e: &ElementForces, r: u32) -> Option<f64> {
+        match r {
+            vr::KT_XX..=vr::KT_ZZ => {
+                let i = (r - vr::KT_XX) as usize;
+                Some(e.stiffness[(i / 3, i % 3)])
+            }
+            _ => None,
+        }
     }
 
     fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
@@ -192,8 +220,12 @@ impl ElementInstance {
         if (r as usize) < INPUTS {
             return Ok(self.inputs[r as usize]);
         }
-        if let Some(value) = Self::force_output(&self.evaluated().forces, r) {
+        if let Some(value) = Self::force_output(&self.evaluated().force, r) {
             return Ok(value);
+        }
+        if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
+            let d = self.derivatives();
+            return Ok(Self::stiffness_output(&d, r).expect("a stiffness output"));
         }
         Ok(match r {
             vr::THETA_S => self.shaft_angle(),
@@ -219,8 +251,9 @@ impl ElementInstance {
 
     /// Sets inputs and parameters; all or nothing.
     fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
-        let (mut params, mut inputs, mut rates) = (self.params.clone(), self.inputs, self.rates);
-        let mut parameters_changed = false;
+        let (mut inputs, mut rates) = (self.inputs, self.rates);
+        // Copied only when a parameter is set: an exchange sets inputs alone.
+        let mut params: Option<BearingParams> = None;
         for (r, value) in pairs {
             let v = Self::variable(r, kind)?;
             check_settable(self.core.phase, v, value)?;
@@ -228,15 +261,16 @@ impl ElementInstance {
                 // Setting an input's value resets its derivative.
                 (inputs[r as usize], rates[r as usize]) = (value, 0.0);
             } else {
-                let known = params.set(v.name, value);
+                let p = params.get_or_insert_with(|| self.params.clone());
+                let known = p.set(v.name, value);
                 debug_assert!(known, "every parameter of the element is a bearing parameter");
-                parameters_changed = true;
-                physics_refuses(&params, v.name)?;
+                physics_refuses(p, v.name)?;
             }
         }
-        if parameters_changed {
+        let parameters_changed = params.is_some();
+        if let Some(p) = params {
             self.bearing = None;
-            self.params = params;
+            self.params = p;
         }
         if parameters_changed || inputs != self.inputs {
             self.forget_outputs();
@@ -276,7 +310,7 @@ impl ElementInstance {
     fn directional_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
         let (dq, dv) = (displacement(seed), velocity(seed));
         let dw = seed[vr::OMEGA_S as usize];
-        let e = self.evaluated().forces;
+        let e = self.derivatives();
         match r {
             vr::FB_X..=vr::FB_Z => (e.restoring_stiffness * dq)[(r - vr::FB_X) as usize],
             vr::FT_X..=vr::FT_Z => {
