@@ -4,7 +4,7 @@ use quick_xml::events::Event;
 use quick_xml::Reader;
 use sabb::fmi::instance::{Instance, Status};
 use sabb::fmi::variables::{Causality, Kind, MODEL_DESCRIPTION, VARIABLES};
-use sabb::fmi::FmuInstance;
+use sabb::fmi::{Access, FmuInstance};
 
 #[derive(Debug, Default)]
 struct XmlVariable {

@@ -23,7 +23,7 @@ use sabb::fmi::instance::{Instance, Status};
 use sabb::fmi::variables::{
     self, element, Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_DESCRIPTION, VARIABLES,
 };
-use sabb::fmi::FmuInstance;
+use sabb::fmi::{Access, FmuInstance};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, ZipWriter};
 

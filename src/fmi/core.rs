@@ -345,18 +345,68 @@ pub(crate) fn variable(
     Ok(v)
 }
 
+/// Get and set by value reference, written once for every FMU: an instance says how to
+/// read one variable and how to apply a batch (all or nothing), and gets the four
+/// fmi2Get/Set calls of its types from [`Access`].
+pub(crate) trait Variables: HasCore {
+    /// The FMU's variable table.
+    fn table() -> fn(u32) -> Option<&'static VariableInfo>;
+    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal>;
+    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal>;
+    /// Sets inputs and parameters of type `kind`; all or nothing.
+    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome;
+}
+
+/// fmi2GetReal, fmi2GetInteger, fmi2SetReal and fmi2SetInteger of any [`Variables`].
+pub trait Access {
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status;
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status;
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status;
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status;
+}
+
+impl<T: Variables> Access for T {
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
+        guarded(self, "fmi2GetReal", mask::GET, |s| {
+            for (i, &r) in vrs.iter().enumerate() {
+                let v = variable(T::table(), r, Kind::Real)?;
+                values[i] = s.real_value(v)?;
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
+        guarded(self, "fmi2GetInteger", mask::GET, |s| {
+            for (i, &r) in vrs.iter().enumerate() {
+                let v = variable(T::table(), r, Kind::Integer)?;
+                values[i] = s.integer_value(v)?;
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
+        guarded(self, "fmi2SetReal", mask::SET_REAL, |s| {
+            s.set_values(&mut vrs.iter().copied().zip(values.iter().copied()), Kind::Real)
+        })
+    }
+
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
+        guarded(self, "fmi2SetInteger", mask::SET_OTHER, |s| {
+            s.set_values(&mut vrs.iter().copied().zip(values.iter().map(|&n| n as f64)), Kind::Integer)
+        })
+    }
+}
+
 /// The model-specific calls of the FMI 2.0 co-simulation interface, one implementation
 /// per FMU; the ABI drives instances through this alone.
-pub trait FmuInstance {
+pub trait FmuInstance: Access {
     fn core_mut(&mut self) -> &mut Core;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status;
     fn enter_initialization_mode(&mut self) -> Status;
     fn exit_initialization_mode(&mut self) -> Status;
     fn reset(&mut self) -> Status;
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status;
-    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status;
-    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status;
-    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status;
     fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status;
     fn get_real_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> Status;
     fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64]) -> Status;

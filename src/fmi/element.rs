@@ -9,7 +9,7 @@ use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, Eleme
 
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded, mask,
-    physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal, Status,
+    physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal, Status, Variables,
 };
 use super::core::{SavedState, Snapshot};
 use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
@@ -212,73 +212,6 @@ impl ElementInstance {
         variable(lookup, vr, kind)
     }
 
-    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
-        if let Some(value) = self.params.get(v.name) {
-            return Ok(value);
-        }
-        let r = v.vr;
-        if (r as usize) < INPUTS {
-            return Ok(self.inputs[r as usize]);
-        }
-        if let Some(value) = Self::force_output(&self.evaluated().force, r) {
-            return Ok(value);
-        }
-        if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
-            let d = self.derivatives();
-            return Ok(Self::stiffness_output(&d, r).expect("a stiffness output"));
-        }
-        Ok(match r {
-            vr::THETA_S => self.shaft_angle(),
-            vr::OMEGA_C => {
-                let omega = self.inputs[vr::OMEGA_S as usize];
-                self.bearing().cage_speed(omega)
-            }
-            vr::Q_MAX => self.summary().max_load,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
-        })
-    }
-
-    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = self.params.get(v.name) {
-            return Ok(value as i32);
-        }
-        Ok(match v.vr {
-            vr::N_LOADED_1 => self.summary().loaded_balls[0] as i32,
-            vr::N_LOADED_2 => self.summary().loaded_balls[1] as i32,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
-        })
-    }
-
-    /// Sets inputs and parameters; all or nothing.
-    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
-        let (mut inputs, mut rates) = (self.inputs, self.rates);
-        // Copied only when a parameter is set: an exchange sets inputs alone.
-        let mut params: Option<BearingParams> = None;
-        for (r, value) in pairs {
-            let v = Self::variable(r, kind)?;
-            check_settable(self.core.phase, v, value)?;
-            if v.causality == Causality::Input {
-                // Setting an input's value resets its derivative.
-                (inputs[r as usize], rates[r as usize]) = (value, 0.0);
-            } else {
-                let p = params.get_or_insert_with(|| self.params.clone());
-                let known = p.set(v.name, value);
-                debug_assert!(known, "every parameter of the element is a bearing parameter");
-                physics_refuses(p, v.name)?;
-            }
-        }
-        let parameters_changed = params.is_some();
-        if let Some(p) = params {
-            self.bearing = None;
-            self.params = p;
-        }
-        if parameters_changed || inputs != self.inputs {
-            self.forget_outputs();
-        }
-        (self.inputs, self.rates) = (inputs, rates);
-        Ok(Status::Ok)
-    }
-
     /// dy/dt of output `r` along the inputs' rates and θ_s' = ω_s, exactly where it is
     /// known, else by a central difference along that trajectory.
     fn output_derivative(&mut self, r: u32) -> f64 {
@@ -376,6 +309,79 @@ fn lookup_inputs() -> impl Iterator<Item = &'static VariableInfo> {
     (0..INPUTS as u32).filter_map(lookup).filter(|v| v.causality == Causality::Input)
 }
 
+impl Variables for ElementInstance {
+    fn table() -> fn(u32) -> Option<&'static VariableInfo> {
+        lookup
+    }
+
+    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
+        if let Some(value) = self.params.get(v.name) {
+            return Ok(value);
+        }
+        let r = v.vr;
+        if (r as usize) < INPUTS {
+            return Ok(self.inputs[r as usize]);
+        }
+        if let Some(value) = Self::force_output(&self.evaluated().force, r) {
+            return Ok(value);
+        }
+        if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
+            let d = self.derivatives();
+            return Ok(Self::stiffness_output(&d, r).expect("a stiffness output"));
+        }
+        Ok(match r {
+            vr::THETA_S => self.shaft_angle(),
+            vr::OMEGA_C => {
+                let omega = self.inputs[vr::OMEGA_S as usize];
+                self.bearing().cage_speed(omega)
+            }
+            vr::Q_MAX => self.summary().max_load,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
+        })
+    }
+
+    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
+        if let Some(value) = self.params.get(v.name) {
+            return Ok(value as i32);
+        }
+        Ok(match v.vr {
+            vr::N_LOADED_1 => self.summary().loaded_balls[0] as i32,
+            vr::N_LOADED_2 => self.summary().loaded_balls[1] as i32,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
+        })
+    }
+
+    /// Sets inputs and parameters; all or nothing.
+    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let (mut inputs, mut rates) = (self.inputs, self.rates);
+        // Copied only when a parameter is set: an exchange sets inputs alone.
+        let mut params: Option<BearingParams> = None;
+        for (r, value) in pairs {
+            let v = Self::variable(r, kind)?;
+            check_settable(self.core.phase, v, value)?;
+            if v.causality == Causality::Input {
+                // Setting an input's value resets its derivative.
+                (inputs[r as usize], rates[r as usize]) = (value, 0.0);
+            } else {
+                let p = params.get_or_insert_with(|| self.params.clone());
+                let known = p.set(v.name, value);
+                debug_assert!(known, "every parameter of the element is a bearing parameter");
+                physics_refuses(p, v.name)?;
+            }
+        }
+        let parameters_changed = params.is_some();
+        if let Some(p) = params {
+            self.bearing = None;
+            self.params = p;
+        }
+        if parameters_changed || inputs != self.inputs {
+            self.forget_outputs();
+        }
+        (self.inputs, self.rates) = (inputs, rates);
+        Ok(Status::Ok)
+    }
+}
+
 impl FmuInstance for ElementInstance {
     fn core_mut(&mut self) -> &mut Core {
         &mut self.core
@@ -435,38 +441,6 @@ impl FmuInstance for ElementInstance {
             s.core.last_step_status = Status::Ok;
             s.core.log_event("fmi2Reset: back to the instantiated state with start values");
             Ok(Status::Ok)
-        })
-    }
-
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
-        self.call("fmi2GetReal", mask::GET, |s| {
-            for (i, &r) in vrs.iter().enumerate() {
-                let v = Self::variable(r, Kind::Real)?;
-                values[i] = s.real_value(v)?;
-            }
-            Ok(Status::Ok)
-        })
-    }
-
-    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
-        self.call("fmi2GetInteger", mask::GET, |s| {
-            for (i, &r) in vrs.iter().enumerate() {
-                let v = Self::variable(r, Kind::Integer)?;
-                values[i] = s.integer_value(v)?;
-            }
-            Ok(Status::Ok)
-        })
-    }
-
-    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
-        self.call("fmi2SetReal", mask::SET_REAL, |s| {
-            s.set_values(vrs.iter().copied().zip(values.iter().copied()), Kind::Real)
-        })
-    }
-
-    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
-        self.call("fmi2SetInteger", mask::SET_OTHER, |s| {
-            s.set_values(vrs.iter().copied().zip(values.iter().map(|&n| n as f64)), Kind::Integer)
         })
     }
 

@@ -12,7 +12,7 @@ use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, DEFAULT_T
 use super::core::SavedState;
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
-    physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal,
+    physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal, Variables,
 };
 pub use super::core::{mask, Logger, Phase, Status, StatusKind};
 pub use super::sabb_state::Config;
@@ -203,43 +203,6 @@ impl Instance {
         })
     }
 
-    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
-        let c = &self.config;
-        if let Some(value) = c.params.get(v.name) {
-            return Ok(value);
-        }
-        Ok(match v.vr {
-            vr::F_X => self.inputs.force.x,
-            vr::F_Y => self.inputs.force.y,
-            vr::F_Z => self.inputs.force.z,
-            vr::OMEGA_S => self.inputs.omega_s,
-            vr::RK4_STEP => c.rk4_step,
-            vr::MAX_STEP => c.max_step,
-            vr::TOLERANCE => c.default_tolerance,
-            other => {
-                if let Some(value) = self.evaluated_output(other)? {
-                    return Ok(value);
-                }
-                let o = self.current_outputs()?;
-                let stats = self.sim.as_ref().map(|s| s.stats()).unwrap_or_default();
-                Self::output_value(&o, stats, other)
-                    .ok_or_else(|| refuse(format!("value reference {other} ({}) has no Real value", v.name)))?
-            }
-        })
-    }
-
-    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = self.config.params.get(v.name) {
-            return Ok(value as i32);
-        }
-        Ok(match v.vr {
-            vr::SOLVER => self.config.solver_kind,
-            vr::N_LOADED_1 => self.current_outputs()?.loaded_balls[0] as i32,
-            vr::N_LOADED_2 => self.current_outputs()?.loaded_balls[1] as i32,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
-        })
-    }
-
     /// Sets input or parameter `v`, already checked, to `value`.
     fn apply(config: &mut Config, inputs: &mut Inputs, rates: &mut Inputs, v: &VariableInfo, value: f64) {
         if config.params.set(v.name, value) {
@@ -256,41 +219,6 @@ impl Instance {
             vr::SOLVER => config.solver_kind = value as i32,
             _ => unreachable!("every input and parameter is listed"),
         }
-    }
-
-    /// Sets inputs and parameters; all or nothing.
-    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
-        let mut config = self.config.clone();
-        let mut inputs = self.inputs;
-        let mut rates = self.rates;
-        let mut parameters_changed = false;
-        for (r, value) in pairs {
-            let v = Self::variable(r, kind)?;
-            check_settable(self.core.phase, v, value)?;
-            Self::apply(&mut config, &mut inputs, &mut rates, v, value);
-            if v.causality == Causality::Parameter {
-                parameters_changed = true;
-                physics_refuses(&config.params, v.name)?;
-            }
-        }
-        let inputs_changed = inputs != self.inputs || rates != self.rates;
-        // Until the first step the state is the static equilibrium of the load: a master
-        // that breaks an algebraic loop at this FMU delivers the partner's load only
-        // after initialization (docs/model.md, "Initialization in a loop").
-        let load_changed_before_first_step = inputs.force != self.inputs.force && self.at_initial_equilibrium();
-        self.config = config;
-        self.inputs = inputs;
-        self.rates = rates;
-        if parameters_changed
-            || (inputs_changed && self.core.phase == Phase::InitializationMode)
-            || load_changed_before_first_step
-        {
-            self.stale = true;
-        }
-        if inputs_changed || parameters_changed {
-            self.forget_outputs();
-        }
-        Ok(Status::Ok)
     }
 
     // ------------------------------------------------------ input and output derivatives
@@ -363,6 +291,84 @@ impl HasCore for Instance {
     }
 }
 
+impl Variables for Instance {
+    fn table() -> fn(u32) -> Option<&'static VariableInfo> {
+        lookup
+    }
+
+    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
+        let c = &self.config;
+        if let Some(value) = c.params.get(v.name) {
+            return Ok(value);
+        }
+        Ok(match v.vr {
+            vr::F_X => self.inputs.force.x,
+            vr::F_Y => self.inputs.force.y,
+            vr::F_Z => self.inputs.force.z,
+            vr::OMEGA_S => self.inputs.omega_s,
+            vr::RK4_STEP => c.rk4_step,
+            vr::MAX_STEP => c.max_step,
+            vr::TOLERANCE => c.default_tolerance,
+            other => {
+                if let Some(value) = self.evaluated_output(other)? {
+                    return Ok(value);
+                }
+                let o = self.current_outputs()?;
+                let stats = self.sim.as_ref().map(|s| s.stats()).unwrap_or_default();
+                Self::output_value(&o, stats, other)
+                    .ok_or_else(|| refuse(format!("value reference {other} ({}) has no Real value", v.name)))?
+            }
+        })
+    }
+
+    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
+        if let Some(value) = self.config.params.get(v.name) {
+            return Ok(value as i32);
+        }
+        Ok(match v.vr {
+            vr::SOLVER => self.config.solver_kind,
+            vr::N_LOADED_1 => self.current_outputs()?.loaded_balls[0] as i32,
+            vr::N_LOADED_2 => self.current_outputs()?.loaded_balls[1] as i32,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
+        })
+    }
+
+    /// Sets inputs and parameters; all or nothing.
+    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let mut config = self.config.clone();
+        let mut inputs = self.inputs;
+        let mut rates = self.rates;
+        let mut parameters_changed = false;
+        for (r, value) in pairs {
+            let v = Self::variable(r, kind)?;
+            check_settable(self.core.phase, v, value)?;
+            Self::apply(&mut config, &mut inputs, &mut rates, v, value);
+            if v.causality == Causality::Parameter {
+                parameters_changed = true;
+                physics_refuses(&config.params, v.name)?;
+            }
+        }
+        let inputs_changed = inputs != self.inputs || rates != self.rates;
+        // Until the first step the state is the static equilibrium of the load: a master
+        // that breaks an algebraic loop at this FMU delivers the partner's load only
+        // after initialization (docs/model.md, "Initialization in a loop").
+        let load_changed_before_first_step = inputs.force != self.inputs.force && self.at_initial_equilibrium();
+        self.config = config;
+        self.inputs = inputs;
+        self.rates = rates;
+        if parameters_changed
+            || (inputs_changed && self.core.phase == Phase::InitializationMode)
+            || load_changed_before_first_step
+        {
+            self.stale = true;
+        }
+        if inputs_changed || parameters_changed {
+            self.forget_outputs();
+        }
+        Ok(Status::Ok)
+    }
+}
+
 impl FmuInstance for Instance {
     fn core_mut(&mut self) -> &mut Core {
         &mut self.core
@@ -430,38 +436,6 @@ impl FmuInstance for Instance {
             s.core.last_step_status = Status::Ok;
             s.log_event("fmi2Reset: back to the instantiated state with start values");
             Ok(Status::Ok)
-        })
-    }
-
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
-        self.call("fmi2GetReal", mask::GET, |s| {
-            for (i, &r) in vrs.iter().enumerate() {
-                let v = Self::variable(r, Kind::Real)?;
-                values[i] = s.real_value(v)?;
-            }
-            Ok(Status::Ok)
-        })
-    }
-
-    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
-        self.call("fmi2GetInteger", mask::GET, |s| {
-            for (i, &r) in vrs.iter().enumerate() {
-                let v = Self::variable(r, Kind::Integer)?;
-                values[i] = s.integer_value(v)?;
-            }
-            Ok(Status::Ok)
-        })
-    }
-
-    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
-        self.call("fmi2SetReal", mask::SET_REAL, |s| {
-            s.set_values(vrs.iter().copied().zip(values.iter().copied()), Kind::Real)
-        })
-    }
-
-    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
-        self.call("fmi2SetInteger", mask::SET_OTHER, |s| {
-            s.set_values(vrs.iter().copied().zip(values.iter().map(|&n| n as f64)), Kind::Integer)
         })
     }
 

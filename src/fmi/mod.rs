@@ -20,4 +20,4 @@ pub mod sabb_state;
 pub mod state;
 pub mod variables;
 
-pub use self::core::FmuInstance;
+pub use self::core::{Access, FmuInstance};
