@@ -95,6 +95,7 @@ fn fed_a_sabb_trajectory_the_element_returns_sabbs_forces_at_every_point() {
                 assert_eq!(element.step(n as f64 * h, h), OK);
             }
         }
+        println!("sigma = {sigma}: Fb and Ft equal sabb's to {worst:.1e} relative at 301 communication points");
         assert!(worst <= 1e-9, "sigma = {sigma}: the element's forces differ from sabb's by {worst:e} relative");
     }
 }

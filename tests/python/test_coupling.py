@@ -78,7 +78,8 @@ def test_in_fmucontainer_the_bearing_starts_at_the_equilibrium_of_the_load_it_re
     out = simulate_fmu(str(container), stop_time=0.005, output_interval=1e-3, output=["delta_x", "delta_y", "delta_z"])
     expected = equilibrium(fmu_path, LOAD)
     first = np.array([out["delta_x"][1], out["delta_y"][1], out["delta_z"][1]])
-    print("first outputs after the first step", first, "equilibrium", expected)
+    print("fmucontainer: first outputs", first, "equilibrium", expected,
+          "relative", np.linalg.norm(first - expected) / np.linalg.norm(expected))
     assert np.linalg.norm(first - expected) <= 1e-6 * np.linalg.norm(expected)
     # At rest under a constant load it stays there.
     last = np.array([out["delta_x"][-1], out["delta_y"][-1], out["delta_z"][-1]])
@@ -107,7 +108,8 @@ def test_in_libcosim_the_bearing_starts_at_the_equilibrium_of_the_load_it_receiv
     assert execution.step()
     first = np.array(observer.last_real_values(bearing, [bv[n] for n in names]))
     expected = equilibrium(fmu_path, LOAD)
-    print("first outputs after the first step", first, "equilibrium", expected)
+    print("libcosim: first outputs", first, "equilibrium", expected,
+          "relative", np.linalg.norm(first - expected) / np.linalg.norm(expected))
     assert np.linalg.norm(first - expected) <= 1e-6 * np.linalg.norm(expected)
 
 
