@@ -357,8 +357,12 @@ pub(crate) trait Variables: HasCore {
     fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome;
 }
 
-/// fmi2GetReal, fmi2GetInteger, fmi2SetReal and fmi2SetInteger of any [`Variables`].
+/// fmi2GetReal, fmi2GetInteger, fmi2SetReal and fmi2SetInteger of any [`Variables`], and
+/// what the ABI needs of every instance besides: its core and its variable table.
 pub trait Access {
+    fn core_mut(&mut self) -> &mut Core;
+    /// The variable table, for the calls on types this FMU does not have.
+    fn lookup(&self) -> fn(u32) -> Option<&'static VariableInfo>;
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status;
     fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status;
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status;
@@ -366,6 +370,14 @@ pub trait Access {
 }
 
 impl<T: Variables> Access for T {
+    fn core_mut(&mut self) -> &mut Core {
+        self.core()
+    }
+
+    fn lookup(&self) -> fn(u32) -> Option<&'static VariableInfo> {
+        T::table()
+    }
+
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
         guarded(self, "fmi2GetReal", mask::GET, |s| {
             for (i, &r) in vrs.iter().enumerate() {
@@ -402,7 +414,6 @@ impl<T: Variables> Access for T {
 /// The model-specific calls of the FMI 2.0 co-simulation interface, one implementation
 /// per FMU; the ABI drives instances through this alone.
 pub trait FmuInstance: Access {
-    fn core_mut(&mut self) -> &mut Core;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status;
     fn enter_initialization_mode(&mut self) -> Status;
     fn exit_initialization_mode(&mut self) -> Status;
@@ -414,8 +425,6 @@ pub trait FmuInstance: Access {
     fn get_fmu_state(&mut self) -> Result<SavedState, Status>;
     fn set_fmu_state(&mut self, state: &SavedState) -> Status;
     fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status>;
-    /// The variable table, for the calls on types this FMU does not have.
-    fn lookup(&self) -> fn(u32) -> Option<&'static VariableInfo>;
     #[cfg(feature = "panic-injection")]
     fn inject_panic(&mut self);
 }

@@ -370,14 +370,6 @@ impl Variables for Instance {
 }
 
 impl FmuInstance for Instance {
-    fn core_mut(&mut self) -> &mut Core {
-        &mut self.core
-    }
-
-    fn lookup(&self) -> fn(u32) -> Option<&'static VariableInfo> {
-        lookup
-    }
-
     #[cfg(feature = "panic-injection")]
     fn inject_panic(&mut self) {
         self.panic_in_next_step = true;
