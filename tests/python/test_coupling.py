@@ -147,3 +147,12 @@ def test_the_fmpy_master_with_a_rigid_rotor_reproduces_sabb(partners, sigma):
 def test_the_import_graph_in_docs_is_current_and_has_no_cycle():
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "import_graph.py"), "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_flexible_rotor_runs_in_one_command(tmp_path, partners):
+    r = subprocess.run([sys.executable, str(SYSTEM / "run_libcosim.py"), str(tmp_path)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (tmp_path / "flexible_rotor_orbits.png").stat().st_size > 10_000
+    data = np.loadtxt(tmp_path / "flexible_rotor.csv", delimiter=",", skiprows=1)
+    assert data.shape == (6000, 7) and np.all(np.isfinite(data))

@@ -1,0 +1,30 @@
+"""The flexible rotor on two sabb_element bearings in libcosim, in one command: builds
+the partner FMUs, runs OspSystemStructure.xml as report.toml describes, and writes the
+orbit figure and the CSV into OUT (default flexible_rotor_run/). The same system as an
+SSP file is ssp/SystemStructure.ssd (tests/python/test_coupling.py runs both).
+
+    .venv/bin/python examples/flexible_rotor/run_libcosim.py [OUT]
+"""
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+sys.path.insert(0, str(ROOT / "python"))
+sys.path.insert(0, str(ROOT / "examples" / "partners"))
+
+from build import build  # noqa: E402
+from sabb_studies.system import system_section  # noqa: E402
+
+
+def main(argv: list[str]) -> int:
+    out = Path(argv[0] if argv else "flexible_rotor_run")
+    build(ROOT / "target" / "partners")
+    section = system_section(HERE / "report.toml", out)
+    print(f"{section['title']}: wrote " + ", ".join(str(out / f) for f in section["files"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
