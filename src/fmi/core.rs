@@ -145,6 +145,21 @@ pub(crate) fn guarded<T: HasCore>(
     }
 }
 
+/// [`guarded`] for a call that hands a value back: the value, or the status of the refusal.
+pub(crate) fn guarded_with<T: HasCore, R>(
+    this: &mut T,
+    function: &str,
+    allowed: u32,
+    body: impl FnOnce(&mut T) -> Result<R, Refusal>,
+) -> Result<R, Status> {
+    let mut out = None;
+    let status = guarded(this, function, allowed, |s| {
+        out = Some(body(s)?);
+        Ok(Status::Ok)
+    });
+    out.ok_or(status)
+}
+
 impl Core {
     pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
         Self {

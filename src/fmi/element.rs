@@ -8,8 +8,9 @@ use nalgebra::Vector3;
 use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces};
 
 use super::core::{
-    check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded, mask,
-    physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal, Status, Variables,
+    check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
+    guarded_with, mask, physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal,
+    Status, Variables,
 };
 use super::core::{SavedState, Snapshot};
 use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
@@ -518,12 +519,7 @@ impl FmuInstance for ElementInstance {
     }
 
     fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
-        let mut out = None;
-        let status = self.call("fmi2GetFMUstate", mask::FMU_STATE, |s| {
-            out = Some(Box::new(s.state()) as SavedState);
-            Ok(Status::Ok)
-        });
-        out.ok_or(status)
+        guarded_with(self, "fmi2GetFMUstate", mask::FMU_STATE, |s| Ok(Box::new(s.state()) as SavedState))
     }
 
     fn set_fmu_state(&mut self, state: &SavedState) -> Status {
@@ -548,14 +544,11 @@ impl FmuInstance for ElementInstance {
     }
 
     fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status> {
-        let mut out = None;
-        let status = self.call("fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
+        guarded_with(self, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
             let state = ElementState::deserialize(bytes).map_err(refuse)?;
             Self::check_restorable(&state)?;
-            out = Some(Box::new(state) as SavedState);
-            Ok(Status::Ok)
-        });
-        out.ok_or(status)
+            Ok(Box::new(state) as SavedState)
+        })
     }
 }
 

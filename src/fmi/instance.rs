@@ -12,7 +12,8 @@ use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, DEFAULT_T
 use super::core::SavedState;
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
-    physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal, Variables,
+    guarded_with, physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal,
+    Variables,
 };
 pub use super::core::{mask, Logger, Phase, Status, StatusKind};
 pub use super::sabb_state::Config;
@@ -527,8 +528,7 @@ impl FmuInstance for Instance {
 
     /// Captures the whole state (fmi2GetFMUstate); no heap allocation.
     fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
-        let mut out = None;
-        let status = self.call("fmi2GetFMUstate", mask::FMU_STATE, |s| {
+        guarded_with(self, "fmi2GetFMUstate", mask::FMU_STATE, |s| {
             let simulation = if s.stale { None } else { s.sim.as_ref().map(|sim| sim.snapshot().clone()) };
             let state = FmuState {
                 phase: s.core.phase,
@@ -538,10 +538,8 @@ impl FmuInstance for Instance {
                 last_successful_time: s.core.last_successful_time,
                 simulation,
             };
-            out = Some(Box::new(state) as SavedState);
-            Ok(Status::Ok)
-        });
-        out.ok_or(status)
+            Ok(Box::new(state) as SavedState)
+        })
     }
 
     /// Restores a captured state (fmi2SetFMUstate); also leads out of the error state.
@@ -577,13 +575,10 @@ impl FmuInstance for Instance {
 
     /// Reads a serialized state (fmi2DeSerializeFMUstate).
     fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status> {
-        let mut out = None;
-        let status = self.call("fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
+        guarded_with(self, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
             let state = FmuState::deserialize(bytes).map_err(refuse)?;
             Self::check_restorable(&state)?;
-            out = Some(Box::new(state) as SavedState);
-            Ok(Status::Ok)
-        });
-        out.ok_or(status)
+            Ok(Box::new(state) as SavedState)
+        })
     }
 }
