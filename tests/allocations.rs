@@ -58,15 +58,7 @@ unsafe extern "C" fn quiet(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2St
 fn stepping_getting_and_setting_allocate_nothing() {
     // Make sure the crate's exported symbols are linked in.
     let _ = sabb::fmi::variables::MODEL_DESCRIPTION.len();
-    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-    let functions = fmi2CallbackFunctions {
-        logger: Some(unsafe { std::mem::transmute::<Fixed, Variadic>(quiet) }),
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let functions = callbacks(quiet);
     let name = CString::new("alloc").unwrap();
     let outputs: Vec<u32> =
         VARIABLES.iter().filter(|v| v.causality == Causality::Output && v.kind == Kind::Real).map(|v| v.vr).collect();
@@ -112,15 +104,7 @@ fn stepping_getting_and_setting_allocate_nothing() {
 #[test]
 fn the_force_element_exchanges_allocate_nothing() {
     use sabb::fmi::variables::element::{self, vr as evr};
-    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-    let functions = fmi2CallbackFunctions {
-        logger: Some(unsafe { std::mem::transmute::<Fixed, Variadic>(quiet) }),
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let functions = callbacks(quiet);
     let name = CString::new("alloc").unwrap();
     let inputs = [evr::DELTA_X, evr::DELTA_Y, evr::DELTA_Z, evr::V_X, evr::V_Y, evr::V_Z, evr::OMEGA_S];
     let outputs: Vec<u32> = element::VARIABLES

@@ -3,7 +3,7 @@
 //! Needs the test-only feature: `cargo test --release --features panic-injection --test panic_injection`.
 #![cfg(feature = "panic-injection")]
 
-use std::ffi::{c_void, CStr, CString};
+use std::ffi::{CStr, CString};
 use std::sync::Mutex;
 
 use fmi_sys::fmi2::*;
@@ -25,15 +25,7 @@ unsafe extern "C" fn record(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2S
 
 #[test]
 fn an_injected_panic_is_fmi2_error_and_the_instance_recovers() {
-    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    type Fixed = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-    let functions = fmi2CallbackFunctions {
-        logger: Some(unsafe { std::mem::transmute::<Fixed, Variadic>(record) }),
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut::<c_void>(),
-    };
+    let functions = callbacks(record);
     let name = CString::new("panic").unwrap();
     // The test's panic hook would print the injected panic; keep the output clean.
     std::panic::set_hook(Box::new(|_| {}));

@@ -51,6 +51,23 @@ extern "C" {
     ) -> fmi2Status;
 }
 
+/// A logger with the fixed arguments the FMU passes (it formats its messages itself).
+pub type FixedLogger = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+
+/// The callbacks of an instance that logs through `logger`. The FMU passes fully formatted
+/// messages, so a fixed-argument function serves as the variadic logger (sound on the
+/// x86-64 System V ABI).
+pub fn callbacks(logger: FixedLogger) -> fmi2CallbackFunctions {
+    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+    fmi2CallbackFunctions {
+        logger: Some(unsafe { std::mem::transmute::<FixedLogger, Variadic>(logger) }),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    }
+}
+
 /// fmi2Instantiate of sabb.fmu (its GUID) as a co-simulation slave, not visible, logging off.
 pub unsafe fn instantiate(name: &CStr, functions: &fmi2CallbackFunctions) -> fmi2Component {
     unsafe { instantiate_guid(name, functions, sabb::fmi::variables::GUID) }
