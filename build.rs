@@ -304,6 +304,8 @@ fn rust(spec: &Spec, guid: &str) -> String {
     }
     writeln!(out, "}}").unwrap();
     writeln!(out, "/// Every variable, indexed by value reference.").unwrap();
+    // The table's ranges are the TOML's numbers as written (π as 3.141592653589793).
+    writeln!(out, "#[allow(clippy::approx_constant)]").unwrap();
     writeln!(out, "pub const VARIABLES: &[VariableInfo] = &[").unwrap();
     for (vr, v) in spec.variable.iter().enumerate() {
         let kind = match v.kind.as_str() {

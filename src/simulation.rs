@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use crate::bearing::contact::Angles;
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
-use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, State};
+use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, SpallProfile, State};
 use crate::solver::{Bdf, BearingProblem, Integrator, ProblemCache, Rk4, Rosenbrock, Solver, SolverError, Stats};
 
 /// Default relative tolerance of the adaptive integrator.
@@ -208,12 +208,22 @@ impl Simulation {
 
     /// Advances to `t_end` (see [`Simulation::advance`]).
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), SolverError> {
-        let problem = BearingProblem::new(&self.bearing, self.now.inputs, &self.cache);
+        self.advance_observed(t_end, None)
+    }
+
+    /// [`Simulation::advance_to`], telling `observer` the time and state at the end of
+    /// every step the integrator takes.
+    pub fn advance_observed(&mut self, t_end: f64, observer: Option<&dyn Fn(f64, &State)>) -> Result<(), SolverError> {
         let mut t = self.now.time;
         let mut y = self.now.state;
         let mut solver = self.now.solver.clone();
         let mut stats = self.now.stats;
-        solver.integrate(&problem, &mut t, &mut y, t_end, &mut stats)?;
+        if self.bearing.has_spall() {
+            self.integrate_past_spalls(&mut solver, &mut t, &mut y, t_end, &mut stats, observer)?;
+        } else {
+            let problem = BearingProblem::new(&self.bearing, self.now.inputs, &self.cache).observed_by(observer);
+            solver.integrate(&problem, &mut t, &mut y, t_end, &mut stats)?;
+        }
         self.now.time = t_end;
         self.now.state = y;
         self.now.solver = solver;
@@ -223,9 +233,78 @@ impl Simulation {
         Ok(())
     }
 
+    /// Integrates to `t_end` one stretch at a time, each ending where a ball reaches an edge
+    /// of a spall's window (docs/model.md §3, Spalls): the rectangular profile's jumps and the
+    /// half-sine's kinks fall on step boundaries, never inside a step. Within a stretch
+    /// the balls over a spall are those at its midpoint, so a stage evaluated at either
+    /// end, where θ_s is on the edge itself, sees the stretch's own side.
+    fn integrate_past_spalls(
+        &self,
+        solver: &mut Solver,
+        t: &mut f64,
+        y: &mut State,
+        t_end: f64,
+        stats: &mut Stats,
+        observer: Option<&dyn Fn(f64, &State)>,
+    ) -> Result<(), SolverError> {
+        let ramp = self.now.inputs;
+        let jumps = self.bearing.params().spall_profile == SpallProfile::Rectangular;
+        while *t < t_end {
+            let theta = shaft_angle(y);
+            let (omega, alpha) = (ramp.at(*t).omega_s, ramp.rate.omega_s);
+            let end = stretch_end(&self.bearing, *t, theta, omega, alpha, t_end);
+            let half = 0.5 * (end - *t);
+            let window = self.bearing.angles(theta + omega * half + 0.5 * alpha * half * half);
+            let problem =
+                BearingProblem::new(&self.bearing, ramp, &self.cache).with_spall_window(window).observed_by(observer);
+            solver.integrate(&problem, t, y, end, stats)?;
+            *t = end;
+            if jumps && end < t_end {
+                // f jumps here: a multistep method must not extrapolate across it.
+                solver.inputs_jumped();
+            }
+        }
+        Ok(())
+    }
+
     /// The outputs at the current time and inputs.
     pub fn outputs(&self) -> Outputs {
         outputs_at(&self.bearing, &self.now.state, &self.now.inputs.at(self.now.time))
+    }
+}
+
+/// The shortest stretch of time [`Simulation::integrate_past_spalls`] integrates (s): an
+/// edge closer than that to where a stretch starts is the start itself.
+const MIN_STRETCH: f64 = 1e-12;
+
+/// Where the stretch that starts at time t (shaft angle θ_s = `theta`, turning at ω_s =
+/// `omega` with ω_s' = `alpha`) ends: at the next spall window edge, where ω_s changes
+/// sign, or at `t_end`, whichever is first; never closer than [`MIN_STRETCH`] to t or to
+/// `t_end`.
+fn stretch_end(bearing: &Bearing, t: f64, theta: f64, omega: f64, alpha: f64, t_end: f64) -> f64 {
+    if omega == 0.0 && alpha == 0.0 {
+        return t_end;
+    }
+    let forward = if omega != 0.0 { omega > 0.0 } else { alpha > 0.0 };
+    // The angle turned after τ, in the direction of turning: b·τ + a·τ².
+    let b = omega.abs();
+    let a = 0.5 * if forward { alpha } else { -alpha };
+    let shortest = MIN_STRETCH.max(4.0 * f64::EPSILON * t.abs());
+    let mut end = t_end;
+    if a < 0.0 {
+        end = end.min(t + b / (-2.0 * a));
+    }
+    let beyond = b * shortest + a.abs() * shortest * shortest;
+    let turn = bearing.next_spall_edge(theta, forward, beyond);
+    let discriminant = b * b + 4.0 * a * turn;
+    if turn.is_finite() && discriminant >= 0.0 {
+        end = end.min(t + 2.0 * turn / (b + discriminant.sqrt()));
+    }
+    let end = end.max(t + shortest);
+    if t_end - end < shortest {
+        t_end
+    } else {
+        end
     }
 }
 

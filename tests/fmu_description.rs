@@ -176,7 +176,8 @@ fn declared_ranges_are_the_ranges_the_model_accepts() {
             }
         };
         // P_n, P_irw, P_orw are also bounded relative to A; at the default geometry A = 23.7 mm.
-        let relative = matches!(v.name, "P_n" | "P_irw" | "P_orw");
+        // A spall's depth is also bounded by the ball radius D_b/2, 4.76 mm by default.
+        let relative = matches!(v.name, "P_n" | "P_irw" | "P_orw" | "spall_or_depth" | "spall_ir_depth");
         if !relative {
             assert_eq!(set(min), Status::Ok, "{} = min {min}", v.name);
             assert_eq!(set(max), Status::Ok, "{} = max {max}", v.name);

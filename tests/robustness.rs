@@ -719,3 +719,76 @@ fn setup_experiment_adjusts_an_unusable_tolerance_and_refuses_garbage() {
         );
     }
 }
+
+/// Issue 20's promise for the defect parameters: at their range limits, alone and
+/// together, on either race and with either profile, an FMU either refuses (with a
+/// message) or gives finite outputs. The limits are read from the variable table.
+#[test]
+fn spall_parameters_at_their_range_limits_never_give_non_finite_outputs_with_ok() {
+    for model in MODELS {
+        let limits = |name: &str| {
+            let v = model.variable(name);
+            [v.min.unwrap(), v.max.unwrap()]
+        };
+        let element = model.identifier != "sabb";
+        let mut runs = 0;
+        for race in ["or", "ir"] {
+            let name = |what: &str| format!("spall_{race}_{what}");
+            for depth in [limits(&name("depth"))[1], 0.5 * 9.525e-3, 1e-9] {
+                for width in limits(&name("width")) {
+                    for position in limits(&name("position")) {
+                        for profile in limits("spall_profile") {
+                            for row in limits(&name("row")) {
+                                let fmu = Fmu::of(api_for(model), model, "spall limits");
+                                // The depth last: a refusal ends the instance (fmi2Error).
+                                let settings = [
+                                    (name("width"), width),
+                                    (name("position"), position),
+                                    (name("row"), row),
+                                    ("spall_profile".to_string(), profile),
+                                    (name("depth"), depth),
+                                ];
+                                let pairs: Vec<(&str, f64)> = settings.iter().map(|(n, v)| (n.as_str(), *v)).collect();
+                                let set = fmu.set(&pairs);
+                                if set != OK {
+                                    // A depth beyond the ball radius: refused, and said why.
+                                    assert_eq!(set, ERROR, "{pairs:?}");
+                                    assert!(depth > 0.5 * 9.525e-3, "{pairs:?}: {}", fmu.last_message());
+                                    assert!(fmu.last_message().contains(&name("depth")), "{}", fmu.last_message());
+                                    continue;
+                                }
+                                fmu.initialize();
+                                runs += 1;
+                                let load: &[(&str, f64)] = if element {
+                                    &[("delta_y", 20e-6), ("delta_z", 3e-6), ("v_y", 1e-3), ("omega_s", 5000.0)]
+                                } else {
+                                    &[("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 5000.0)]
+                                };
+                                assert_eq!(fmu.set(load), OK);
+                                let outputs = model.real_outputs();
+                                let mut t = 0.0;
+                                for _ in 0..20 {
+                                    let status = fmu.step(t, 1e-3);
+                                    if status != OK {
+                                        assert!(status == DISCARD || status == ERROR, "{pairs:?}: status {status}");
+                                        assert!(!fmu.last_message().is_empty(), "{pairs:?}: refused without a message");
+                                        break;
+                                    }
+                                    let (get, values) = fmu.get_vrs(&outputs);
+                                    assert_eq!(get, OK);
+                                    assert!(
+                                        values.iter().all(|v| v.is_finite()),
+                                        "{}: {pairs:?}: fmi2OK with non-finite outputs at t = {t}",
+                                        model.identifier
+                                    );
+                                    t += 1e-3;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(runs >= 32, "{}: only {runs} runs got past initialization", model.identifier);
+    }
+}

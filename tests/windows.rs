@@ -104,6 +104,10 @@ fn outputs(model: &Model) -> String {
 fn experiments() -> Vec<(&'static str, &'static Model, f64, f64, String, String)> {
     let start = [("F_y", 200.0), ("F_z", 40.0), ("e", 0.02)];
     let journal = [("delta_x", 1e-6), ("delta_y", 17e-6), ("delta_z", 3e-6), ("v_y", 1e-3), ("sigma", 1e-3)];
+    // A spall on each race: the depth profile's sines and arctangents are portable code too.
+    let spalled =
+        [("F_y", 2000.0), ("F_z", 40.0), ("sigma", 2.5e-5), ("spall_or_depth", 20e-6), ("spall_ir_depth", 10e-6)];
+    let spalled_journal = [journal.as_slice(), &[("spall_ir_depth", 20e-6), ("spall_ir_width", 0.3)]].concat();
     vec![
         ("sabb default experiment", &SABB, 1.0, 1e-3, String::new(), String::new()),
         ("sabb starting procedure", &SABB, 2.0, 1e-3, list(&SABB, &start), list(&SABB, &[("omega_s", 50.0)])),
@@ -114,6 +118,15 @@ fn experiments() -> Vec<(&'static str, &'static Model, f64, f64, String, String)
             2.0,
             1e-3,
             list(&ELEMENT, &journal),
+            list(&ELEMENT, &[("omega_s", 50.0)]),
+        ),
+        ("sabb with spalls", &SABB, 0.5, 1e-3, list(&SABB, &spalled), list(&SABB, &[("omega_s", 50.0)])),
+        (
+            "sabb_element with an inner spall",
+            &ELEMENT,
+            2.0,
+            1e-3,
+            list(&ELEMENT, &spalled_journal),
             list(&ELEMENT, &[("omega_s", 50.0)]),
         ),
     ]

@@ -20,6 +20,7 @@ use nalgebra::{Complex, Matrix3, Vector3};
 use wide::{f64x2, CmpGt};
 
 use super::params::BearingParams;
+use super::spall::{SpallPhase, SpallShape};
 
 /// Precomputed trigonometry of the fixed offsets φ_k within the cage of ball j of both
 /// rows: lane 0 is row 1 (k = 2j), lane 1 row 2 (k = 2j + 1).
@@ -84,7 +85,8 @@ struct BallState {
     /// Contact deformation δ_ij, and √δ_ij.
     deformation: f64x2,
     root: f64x2,
-    /// ∂(A − A0)/∂θ_s: how fast the waviness under the ball changes with the shaft angle.
+    /// ∂(A − A0)/∂θ_s: how fast the waviness and the spalls under the ball change with
+    /// the shaft angle.
     reduction_rate: f64x2,
 }
 
@@ -126,6 +128,20 @@ pub struct Angles {
     /// sin, cos of N_orw·ψ_c + θ0_orw (eq. 12).
     sin_po: f64,
     cos_po: f64,
+    /// Where the outer (0) and inner (1) spall are relative to the cage.
+    spall: [SpallPhase; 2],
+}
+
+impl Angles {
+    /// These angles, with the balls over a spall decided at the angles `window` instead:
+    /// between two edges of a spall's window (see [`Bearing::next_spall_edge`]) the same
+    /// balls are over it all along, even at an end where θ_s is on the edge itself.
+    pub fn with_spall_window(mut self, window: &Angles) -> Angles {
+        for (mine, theirs) in self.spall.iter_mut().zip(&window.spall) {
+            mine.window = theirs.now;
+        }
+        self
+    }
 }
 
 /// Up to this |angle| (rad) [`sin_cos_pair`] uses the packed polynomial: within 2.3e-16
@@ -156,6 +172,8 @@ struct Approach {
     delta_z: f64x2,
     /// A_ij² − A²: > 0 when the ball is loaded.
     excess: f64x2,
+    /// d(A − A0)/dθ_s from the spalls under the balls.
+    spall_rate: f64x2,
 }
 
 /// F_b and its derivatives at one configuration: what the Jacobian of the equations of
@@ -188,6 +206,10 @@ pub struct Bearing {
     pairs: Vec<BallPair>,
     /// e^{iθ0_irw} and e^{iθ0_orw}.
     waviness_phases: [Complex<f64>; 2],
+    /// The outer (0) and inner (1) race's spall, where it has a depth.
+    spalls: [Option<SpallShape>; 2],
+    /// Either spall has a depth.
+    has_spall: bool,
 }
 
 /// `self.method::<INNER, OUTER>(args)` with INNER, OUTER saying whether the inner and
@@ -267,9 +289,14 @@ impl Bearing {
         let d_b = params.d_b;
         let r_or = params.f_or * d_b;
         let (sin_alpha_0, cos_alpha_0) = libm::sincos(params.alpha_0);
+        let cage_ratio = (r_or - d_b) / (2.0 * r_or - d_b);
+        let spalls = [
+            SpallShape::new(&params, &params.spall_or, false, cage_ratio),
+            SpallShape::new(&params, &params.spall_ir, true, cage_ratio),
+        ];
         Self {
             centre_distance: params.centre_distance(),
-            cage_ratio: (r_or - d_b) / (2.0 * r_or - d_b),
+            cage_ratio,
             cos_alpha_0,
             sin_alpha_0,
             pairs,
@@ -277,8 +304,27 @@ impl Bearing {
                 let (sin, cos) = libm::sincos(phase);
                 Complex::new(cos, sin)
             }),
+            has_spall: spalls.iter().any(Option::is_some),
+            spalls,
             params,
         }
+    }
+
+    /// Either race has a spall.
+    pub fn has_spall(&self) -> bool {
+        self.has_spall
+    }
+
+    /// How far θ_s must turn from `theta_s`, increasing if `forward`, else decreasing, and
+    /// by more than `beyond` (rad), before a ball reaches an edge of a spall's window:
+    /// where the rectangular profile jumps and the half-sine has a kink. Infinite when
+    /// there is no spall.
+    pub fn next_spall_edge(&self, theta_s: f64, forward: bool, beyond: f64) -> f64 {
+        self.spalls
+            .iter()
+            .flatten()
+            .map(|s| s.next_edge(&self.params, self.cage_ratio, theta_s, forward, beyond))
+            .fold(f64::INFINITY, f64::min)
     }
 
     pub fn params(&self) -> &BearingParams {
@@ -365,6 +411,15 @@ impl Bearing {
             (Complex::new(cos_theta, sin_theta), Complex::new(cos_c, sin_c), zero)
         };
         let outer = if p.p_orw != 0.0 { cage.powu(lobes(p.n_orw)) * self.waviness_phases[1] } else { zero };
+        let mut spall = [SpallPhase::default(); 2];
+        if self.has_spall {
+            for (phase, shape) in spall.iter_mut().zip(&self.spalls) {
+                if let Some(s) = shape {
+                    let now = s.phase(cage, shaft);
+                    *phase = SpallPhase { now, window: now };
+                }
+            }
+        }
         Angles {
             sin_theta: shaft.im,
             cos_theta: shaft.re,
@@ -374,7 +429,26 @@ impl Bearing {
             cos_pi: inner.re,
             sin_po: outer.im,
             cos_po: outer.re,
+            spall,
         }
+    }
+
+    /// The depth of the spalls under ball j of both rows, and its rate in θ_s
+    /// (docs/model.md §3, Spalls): only the lane of a spall's row can be over it.
+    #[inline(never)]
+    fn spall_terms(&self, o: &BallPair, ph: &Angles) -> (f64x2, f64x2) {
+        let (mut depth, mut rate) = ([0.0; 2], [0.0; 2]);
+        let (cos_phi, sin_phi) = (o.cos_phi.to_array(), o.sin_phi.to_array());
+        for (shape, phase) in self.spalls.iter().zip(&ph.spall) {
+            if let Some(s) = shape {
+                let l = s.lane;
+                if let Some((d, r)) = s.under_ball(phase, Complex::new(cos_phi[l], sin_phi[l])) {
+                    depth[l] += d;
+                    rate[l] += r;
+                }
+            }
+        }
+        (f64x2::new(depth), f64x2::new(rate))
     }
 
     /// The geometry of ball j of both rows up to the contact test: azimuth, clearance
@@ -393,6 +467,13 @@ impl Bearing {
         if OUTER {
             reduction += p.p_orw * (ph.sin_po * o.cos_outer + ph.cos_po * o.sin_outer);
         }
+        // A spall is a local extra clearance, eq. 8 with d(u) (docs/model.md §3, Spalls).
+        let mut spall_rate = f64x2::ZERO;
+        if self.has_spall {
+            let (depth, rate) = self.spall_terms(o, ph);
+            reduction += depth;
+            spall_rate = rate;
+        }
         let radial = q.x * sin_psi + q.y * cos_psi;
         let axial = o.row_sign * q.z;
         // δ = A_ij − A (eq. 2) is formed without subtracting two numbers near A:
@@ -410,6 +491,7 @@ impl Bearing {
             delta_r: a0 * self.cos_alpha_0 + radial,
             delta_z: a0 * self.sin_alpha_0 + axial,
             excess,
+            spall_rate,
         }
     }
 
@@ -446,6 +528,9 @@ impl Bearing {
             if OUTER {
                 let cos_w = ph.cos_po * o.cos_outer - ph.sin_po * o.sin_outer;
                 reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
+            }
+            if self.has_spall {
+                reduction_rate += b.spall_rate;
             }
             visit.visit(&BallState {
                 j,

@@ -234,7 +234,8 @@ impl Bearing {
             DampingLaw::Secant => {
                 let mut y_theta = *y;
                 y_theta[6] += THETA_DIFFERENCE;
-                let a_theta = self.evaluate(&y_theta, &u).acceleration;
+                let shifted = self.angles(shaft_angle(&y_theta)).with_spall_window(angles);
+                let a_theta = self.evaluate_at(&y_theta, &u, &shifted).acceleration;
                 for i in 0..3 {
                     j[(3 + i, 6)] = (a_theta[i] - a[i]) / THETA_DIFFERENCE;
                 }

@@ -6,6 +6,10 @@ use std::fmt;
 pub const MAX_BALLS_PER_ROW: usize = 256;
 /// Largest number of waviness lobes the model accepts.
 pub const MAX_LOBES: usize = 1000;
+/// Deepest spall the model accepts (m); it may also not exceed the ball radius.
+pub const MAX_SPALL_DEPTH: f64 = 0.005;
+/// Narrowest spall the model accepts (rad): the half-sine divides by the width.
+pub const MIN_SPALL_WIDTH: f64 = 1e-6;
 
 /// How the damping coefficients c_x, c_y, c_z are derived from the stiffness (eq. 22).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -32,6 +36,56 @@ impl DampingLaw {
             1 => Some(DampingLaw::Secant),
             _ => None,
         }
+    }
+}
+
+/// The depth profile of a spall across its width (docs/model.md §3, Spalls).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpallProfile {
+    /// d(u) = h·cos(π·u/Δφ) inside the window: the default.
+    HalfSine,
+    /// d(u) = h inside the window: a step at each edge.
+    Rectangular,
+}
+
+impl SpallProfile {
+    /// The integer code used by the FMU parameter `spall_profile`.
+    pub fn code(self) -> i32 {
+        match self {
+            SpallProfile::HalfSine => 0,
+            SpallProfile::Rectangular => 1,
+        }
+    }
+
+    /// The profile for an FMU integer code, if there is one.
+    pub fn from_code(code: i32) -> Option<Self> {
+        match code {
+            0 => Some(SpallProfile::HalfSine),
+            1 => Some(SpallProfile::Rectangular),
+            _ => None,
+        }
+    }
+}
+
+/// A localized defect on one raceway: where a ball of its row is over it, the ball's
+/// A0 is smaller by the depth profile (docs/model.md §3, Spalls).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spall {
+    /// Depth h (m); 0 is no spall.
+    pub depth: f64,
+    /// Angular width Δφ (rad).
+    pub width: f64,
+    /// Centre φ (rad), measured like ψ from the +y axis: fixed in space on the outer
+    /// race, turning with θ_s on the inner one.
+    pub position: f64,
+    /// The row whose balls pass over it, 1 or 2.
+    pub row: usize,
+}
+
+impl Default for Spall {
+    /// No spall; a 0.05 rad wide one at the top of row 1 once it is given a depth.
+    fn default() -> Self {
+        Self { depth: 0.0, width: 0.05, position: 0.0, row: 1 }
     }
 }
 
@@ -78,6 +132,12 @@ pub struct BearingParams {
     pub theta0_s: f64,
     /// Damping law (docs/model.md §6).
     pub damping_law: DampingLaw,
+    /// Spall on the outer race (fixed in space).
+    pub spall_or: Spall,
+    /// Spall on the inner race (turning with the shaft).
+    pub spall_ir: Spall,
+    /// Depth profile of both spalls.
+    pub spall_profile: SpallProfile,
 }
 
 impl Default for BearingParams {
@@ -104,6 +164,9 @@ impl Default for BearingParams {
             psi_0: 0.0,
             theta0_s: 0.0,
             damping_law: DampingLaw::Tangent,
+            spall_or: Spall::default(),
+            spall_ir: Spall::default(),
+            spall_profile: SpallProfile::HalfSine,
         }
     }
 }
@@ -174,6 +237,15 @@ impl BearingParams {
             "psi_0" => p.psi_0,
             "theta0_s" => p.theta0_s,
             "damping_law" => p.damping_law.code() as f64,
+            "spall_or_depth" => p.spall_or.depth,
+            "spall_or_width" => p.spall_or.width,
+            "spall_or_position" => p.spall_or.position,
+            "spall_or_row" => p.spall_or.row as f64,
+            "spall_ir_depth" => p.spall_ir.depth,
+            "spall_ir_width" => p.spall_ir.width,
+            "spall_ir_position" => p.spall_ir.position,
+            "spall_ir_row" => p.spall_ir.row as f64,
+            "spall_profile" => p.spall_profile.code() as f64,
             _ => return None,
         })
     }
@@ -205,6 +277,17 @@ impl BearingParams {
             "psi_0" => p.psi_0 = value,
             "theta0_s" => p.theta0_s = value,
             "damping_law" => p.damping_law = DampingLaw::from_code(value as i32).unwrap_or(DampingLaw::Tangent),
+            "spall_or_depth" => p.spall_or.depth = value,
+            "spall_or_width" => p.spall_or.width = value,
+            "spall_or_position" => p.spall_or.position = value,
+            "spall_or_row" => p.spall_or.row = count,
+            "spall_ir_depth" => p.spall_ir.depth = value,
+            "spall_ir_width" => p.spall_ir.width = value,
+            "spall_ir_position" => p.spall_ir.position = value,
+            "spall_ir_row" => p.spall_ir.row = count,
+            "spall_profile" => {
+                p.spall_profile = SpallProfile::from_code(value as i32).unwrap_or(SpallProfile::HalfSine)
+            }
             _ => return false,
         }
         true
@@ -250,6 +333,22 @@ impl BearingParams {
         {
             check((-1e6..=1e6).contains(&value), name, value, "in [-1e6, 1e6] rad")?;
         }
+        let names = [
+            ("spall_or_depth", "spall_or_width", "spall_or_position", "spall_or_row"),
+            ("spall_ir_depth", "spall_ir_width", "spall_ir_position", "spall_ir_row"),
+        ];
+        for (s, (depth, width, position, row)) in [p.spall_or, p.spall_ir].iter().zip(names) {
+            check(
+                s.depth >= 0.0 && s.depth <= MAX_SPALL_DEPTH && s.depth <= 0.5 * p.d_b,
+                depth,
+                s.depth,
+                "in [0, 0.005] m and at most the ball radius D_b/2",
+            )?;
+            check((MIN_SPALL_WIDTH..=std::f64::consts::PI).contains(&s.width), width, s.width, "in [1e-6, pi] rad")?;
+            let turn = std::f64::consts::TAU;
+            check((-turn..=turn).contains(&s.position), position, s.position, "in [-2*pi, 2*pi] rad")?;
+            check(s.row == 1 || s.row == 2, row, s.row as f64, "1 or 2")?;
+        }
         Ok(())
     }
 }
@@ -286,6 +385,13 @@ mod tests {
             ("P_orw", Box::new(|p| p.p_orw = 1.0)),
             ("N_irw", Box::new(|p| p.n_irw = 1001)),
             ("psi_0", Box::new(|p| p.psi_0 = f64::NAN)),
+            ("spall_or_depth", Box::new(|p| p.spall_or.depth = -1e-9)),
+            ("spall_ir_depth", Box::new(|p| (p.d_b, p.spall_ir.depth) = (1e-3, 0.6e-3))),
+            ("spall_or_width", Box::new(|p| p.spall_or.width = 0.0)),
+            ("spall_ir_width", Box::new(|p| p.spall_ir.width = 3.2)),
+            ("spall_or_position", Box::new(|p| p.spall_or.position = 7.0)),
+            ("spall_ir_row", Box::new(|p| p.spall_ir.row = 3)),
+            ("spall_or_row", Box::new(|p| p.spall_or.row = 0)),
         ];
         for (name, spoil) in cases {
             let mut p = BearingParams::default();
@@ -324,10 +430,23 @@ mod tests {
             "psi_0",
             "theta0_s",
             "damping_law",
+            "spall_or_depth",
+            "spall_or_width",
+            "spall_or_position",
+            "spall_or_row",
+            "spall_ir_depth",
+            "spall_ir_width",
+            "spall_ir_position",
+            "spall_ir_row",
+            "spall_profile",
         ];
         for (i, name) in names.iter().enumerate() {
             let mut p = BearingParams::default();
-            let value = if *name == "damping_law" { 1.0 } else { 3.0 + i as f64 };
+            let value = match *name {
+                "damping_law" | "spall_profile" => 1.0,
+                "spall_or_row" | "spall_ir_row" => 2.0,
+                _ => 3.0 + i as f64,
+            };
             assert!(p.set(name, value), "{name}");
             assert_eq!(p.get(name), Some(value), "{name}");
             assert_ne!(p, BearingParams::default(), "{name} changed nothing");

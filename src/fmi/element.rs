@@ -13,8 +13,8 @@ use super::core::{
     Status, Variables,
 };
 use super::core::{SavedState, Snapshot};
-use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
-use super::variables::element::{lookup, vr, GUID};
+use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
+use super::variables::element::{lookup, vr, GUID, VARIABLES};
 use super::variables::{Causality, Kind, VariableInfo};
 
 /// The element's seven inputs, in the order of their value references.
@@ -567,7 +567,7 @@ impl ElementState {
     pub fn serialize(&self) -> Vec<u8> {
         let mut e = Encoder(Vec::with_capacity(512));
         e.u8(self.phase as u8);
-        encode_params(&mut e, &self.params);
+        encode_params(&mut e, &self.params, VARIABLES);
         e.f64(self.start_time);
         e.optional(self.stop_time);
         self.inputs.iter().chain(&self.rates).for_each(|x| e.f64(*x));
@@ -580,7 +580,7 @@ impl ElementState {
     pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
         let mut d = Decoder { bytes: unframe(GUID, bytes)? };
         let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
-        let params = decode_params(&mut d)?;
+        let params = decode_params(&mut d, VARIABLES)?;
         let (start_time, stop_time) = (d.f64()?, d.optional()?);
         let (mut inputs, mut rates) = ([0.0; INPUTS], [0.0; INPUTS]);
         for x in inputs.iter_mut().chain(rates.iter_mut()) {
@@ -592,28 +592,4 @@ impl ElementState {
         }
         Ok(Self { phase, params, start_time, stop_time, inputs, rates, time, theta_s, last_successful_time })
     }
-}
-
-/// The element's parameters, by name in the order of its table: every one of them is
-/// a bearing parameter, so this is also the layout.
-fn encode_params(e: &mut Encoder, p: &BearingParams) {
-    for v in element_parameters() {
-        e.f64(p.get(v.name).unwrap_or(f64::NAN));
-    }
-}
-
-fn decode_params(d: &mut Decoder) -> Result<BearingParams, DecodeError> {
-    let mut p = BearingParams::default();
-    for v in element_parameters() {
-        let x = d.f64()?;
-        if v.kind == Kind::Integer && !(x.is_finite() && x.fract() == 0.0 && x >= 0.0) {
-            return Err("an integer parameter in the serialized state is not a whole number");
-        }
-        p.set(v.name, x);
-    }
-    Ok(p)
-}
-
-fn element_parameters() -> impl Iterator<Item = &'static VariableInfo> {
-    super::variables::element::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter)
 }

@@ -4,13 +4,13 @@
 
 use std::any::Any;
 
-use crate::bearing::{BearingParams, DampingLaw, InputRamp, Inputs, State};
+use crate::bearing::{BearingParams, InputRamp, Inputs, State};
 use crate::simulation::{Snapshot, SolverSettings, DEFAULT_TOLERANCE};
 use crate::solver::{Bdf, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
 
 use super::core::{Phase, Snapshot as SavedSnapshot};
-use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
-use super::variables::GUID;
+use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
+use super::variables::{GUID, VARIABLES};
 
 /// Everything set before initialization that the run depends on.
 #[derive(Clone, Debug, PartialEq)]
@@ -101,19 +101,7 @@ impl FmuState {
     fn encode(&self, e: &mut Encoder) {
         e.u8(self.phase as u8);
         let c = &self.config;
-        let p = &c.params;
-        for v in [p.d_b, p.f_ir, p.f_or, p.alpha_0, p.mass, p.k_contact, p.sigma, p.e, p.g, p.p_n, p.p_irw] {
-            e.f64(v);
-        }
-        e.f64(p.theta0_irw);
-        e.f64(p.p_orw);
-        e.f64(p.theta0_orw);
-        e.f64(p.psi_0);
-        e.f64(p.theta0_s);
-        e.u64(p.n_b as u64);
-        e.u64(p.n_irw as u64);
-        e.u64(p.n_orw as u64);
-        e.i64(p.damping_law.code() as i64);
+        encode_params(e, &c.params, VARIABLES);
         e.i64(c.solver_kind as i64);
         e.f64(c.rk4_step);
         e.f64(c.max_step);
@@ -178,44 +166,7 @@ impl FmuState {
 
     fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
         let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
-        let mut f = [0.0; 11];
-        for v in f.iter_mut() {
-            *v = d.f64()?;
-        }
-        let theta0_irw = d.f64()?;
-        let p_orw = d.f64()?;
-        let theta0_orw = d.f64()?;
-        let psi_0 = d.f64()?;
-        let theta0_s = d.f64()?;
-        let n_b = d.usize()?;
-        let n_irw = d.usize()?;
-        let n_orw = d.usize()?;
-        let damping_law = i32::try_from(d.i64()?)
-            .ok()
-            .and_then(DampingLaw::from_code)
-            .ok_or("the serialized state has an unknown damping law")?;
-        let params = BearingParams {
-            d_b: f[0],
-            f_ir: f[1],
-            f_or: f[2],
-            alpha_0: f[3],
-            mass: f[4],
-            k_contact: f[5],
-            sigma: f[6],
-            e: f[7],
-            g: f[8],
-            p_n: f[9],
-            p_irw: f[10],
-            n_b,
-            n_irw,
-            theta0_irw,
-            p_orw,
-            n_orw,
-            theta0_orw,
-            psi_0,
-            theta0_s,
-            damping_law,
-        };
+        let params = decode_params(d, VARIABLES)?;
         let solver_kind = i32::try_from(d.i64()?).map_err(|_| "the serialized solver kind is out of range")?;
         let config = Config {
             params,

@@ -16,11 +16,44 @@
 //! each FMU's encoder. A blob from another FMU, another layout version, or
 //! one truncated or altered anywhere is refused.
 
-use crate::bearing::{Inputs, State};
+use crate::bearing::{BearingParams, Inputs, State};
+
+use super::variables::{Causality, VariableInfo};
 
 const MAGIC: &[u8; 8] = b"SABBFMU2";
-/// Bump when the payload layout changes.
-pub const LAYOUT_VERSION: u32 = 2;
+/// Bump when the payload layout changes. (The bearing parameters' part follows each
+/// FMU's variable table, so a new parameter needs no bump: a blob of the old table
+/// comes with the old GUID and is refused by that.)
+pub const LAYOUT_VERSION: u32 = 3;
+
+/// The bearing parameters among the parameters of `table`, in its order: the part of
+/// both FMUs' states that holds them, so that a parameter added to the table is saved
+/// and restored with no edit here.
+fn bearing_parameters(table: &'static [VariableInfo]) -> impl Iterator<Item = &'static VariableInfo> {
+    let defaults = BearingParams::default();
+    table.iter().filter(move |v| v.causality == Causality::Parameter && defaults.get(v.name).is_some())
+}
+
+/// Writes the bearing parameters of `table` (see [`decode_params`]).
+pub(crate) fn encode_params(e: &mut Encoder, p: &BearingParams, table: &'static [VariableInfo]) {
+    for v in bearing_parameters(table) {
+        e.f64(p.get(v.name).unwrap_or(f64::NAN));
+    }
+}
+
+/// Reads what [`encode_params`] wrote, refusing a value that the parameter cannot hold
+/// (an integer that is not whole, a code with no meaning).
+pub(crate) fn decode_params(d: &mut Decoder, table: &'static [VariableInfo]) -> Result<BearingParams, DecodeError> {
+    let mut p = BearingParams::default();
+    for v in bearing_parameters(table) {
+        let x = d.f64()?;
+        p.set(v.name, x);
+        if p.get(v.name) != Some(x) {
+            return Err("a parameter in the serialized state holds a value it cannot take");
+        }
+    }
+    Ok(p)
+}
 
 pub(crate) struct Encoder(pub(crate) Vec<u8>);
 

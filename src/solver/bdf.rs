@@ -270,6 +270,7 @@ impl Integrator for Bdf {
                 self.jacobian_is_current = false;
                 *t = t_new;
                 *y = y_new;
+                problem.step_accepted(*t, y);
                 let d = &mut self.differences;
                 d[order + 2] = correction - d[order + 1];
                 d[order + 1] = correction;

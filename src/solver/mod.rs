@@ -35,6 +35,10 @@ pub trait OdeProblem {
     fn first_switch(&self, _t0: f64, _y0: &State, _t1: f64, _y1: &State) -> Option<Switch> {
         None
     }
+    /// Told of every accepted step: the time and state it ended at. For observers (tests
+    /// that check where steps end); the default does nothing.
+    #[inline]
+    fn step_accepted(&self, _t: f64, _y: &State) {}
 }
 
 /// A point where f stops being smooth, as [`OdeProblem::first_switch`] reports it.
@@ -106,6 +110,11 @@ pub struct BearingProblem<'a> {
     pub bearing: &'a Bearing,
     pub inputs: InputRamp,
     cache: &'a ProblemCache,
+    /// The angles that decide which balls are over a spall (see
+    /// [`Angles::with_spall_window`]); `None`: the shaft angle of each evaluation.
+    spall_window: Option<Angles>,
+    /// Told of every accepted step (see [`OdeProblem::step_accepted`]).
+    observer: Option<&'a dyn Fn(f64, &State)>,
 }
 
 /// What a [`BearingProblem`] remembers of the states it was asked about. Every entry is
@@ -130,14 +139,37 @@ impl Default for ProblemCache {
     }
 }
 
+impl ProblemCache {
+    /// Forgets the contact functions (the angles stay: they depend on θ_s alone).
+    fn forget_contact_functions(&self) {
+        let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
+        *self.switch.borrow_mut() = [empty, empty];
+    }
+}
+
 impl<'a> BearingProblem<'a> {
     /// `cache` must only ever have served problems of this same `bearing`.
     pub fn new(bearing: &'a Bearing, inputs: InputRamp, cache: &'a ProblemCache) -> Self {
-        Self { bearing, inputs, cache }
+        Self { bearing, inputs, cache, spall_window: None, observer: None }
+    }
+
+    /// The same problem, telling `observer` the time and state of every accepted step.
+    pub fn observed_by(mut self, observer: Option<&'a dyn Fn(f64, &State)>) -> Self {
+        self.observer = observer;
+        self
+    }
+
+    /// The same problem with the balls over a spall those at `window`, all along: for a
+    /// stretch of time between two edges of a spall's window. The contact functions the
+    /// cache holds were taken with other balls over the spall, and are forgotten.
+    pub fn with_spall_window(mut self, window: Angles) -> Self {
+        self.cache.forget_contact_functions();
+        self.spall_window = Some(window);
+        self
     }
 
     /// `bearing.angles(theta_s)`, from the cache when it holds that very θ_s.
-    fn angles(&self, theta_s: f64) -> Angles {
+    fn cached_angles(&self, theta_s: f64) -> Angles {
         let cache = self.cache.angles.get();
         for (key, angles) in cache {
             if key == theta_s {
@@ -147,6 +179,15 @@ impl<'a> BearingProblem<'a> {
         let angles = self.bearing.angles(theta_s);
         self.cache.angles.set([(theta_s, angles), cache[0]]);
         angles
+    }
+
+    /// [`BearingProblem::cached_angles`] with the spall window applied.
+    fn angles(&self, theta_s: f64) -> Angles {
+        let angles = self.cached_angles(theta_s);
+        match &self.spall_window {
+            Some(window) => angles.with_spall_window(window),
+            None => angles,
+        }
     }
 }
 
@@ -162,6 +203,13 @@ impl OdeProblem for BearingProblem<'_> {
 
     fn jacobian_shape(&self) -> JacobianShape {
         JacobianShape::SecondOrderWithClock
+    }
+
+    #[inline]
+    fn step_accepted(&self, t: f64, y: &State) {
+        if let Some(observe) = self.observer {
+            observe(t, y);
+        }
     }
 
     /// A ball coming into or out of contact (Q ∝ δ^1.5 and the tangent damping ∝ δ^0.5).

@@ -44,6 +44,7 @@ impl Integrator for Rk4 {
             *y = next;
             *t = if i + 1 == n { t_end } else { t0 + (i + 1) as f64 * h };
             stats.accepted_steps += 1;
+            problem.step_accepted(*t, y);
         }
         Ok(())
     }

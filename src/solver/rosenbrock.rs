@@ -313,6 +313,7 @@ impl Integrator for Rosenbrock {
                 *y = y_new;
                 *t = if h == remaining { t_end } else { *t + h };
                 stats.accepted_steps += 1;
+                problem.step_accepted(*t, y);
                 linearization = None;
                 // A step cut short to land on t_end says nothing against the planned size.
                 self.next_step = if h < planned { planned.max(h * factor) } else { h * factor };
