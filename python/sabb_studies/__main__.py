@@ -1,6 +1,7 @@
 """Command line: the paper's report, a user's sweep, or a single run.
 
-    python -m sabb_studies report [--out report] [--scheduler ADDRESS] [--only NAME ...] [--system SYSTEM.toml ...]
+    python -m sabb_studies report [--out report] [--scheduler ADDRESS] [--only NAME ...] [--system SYSTEM.toml ...] [--defects SPALLS.toml ...]
+    python -m sabb_studies defects my_spalls.toml [--out DIR] [--scheduler ADDRESS]
     python -m sabb_studies sweep my_study.toml [--out DIR] [--scheduler ADDRESS]
     python -m sabb_studies run --set sigma=2.5e-5 --input F_y=2000 --input omega_s=50 --stop 1 --out run.csv [--plot run.png]
 """
@@ -27,7 +28,8 @@ def _pairs(items: list[str]) -> dict[str, float]:
 
 
 def _report(studies: list[Study], out: Path, fmu: str, scheduler: str | None, workers: int,
-            systems: list[str] = ()) -> Path:
+            systems: list[str] = (), defects: list[str] = ()) -> Path:
+    from .defects import defect_section
     from .report import write_index, write_study
     from .system import system_section
 
@@ -47,6 +49,9 @@ def _report(studies: list[Study], out: Path, fmu: str, scheduler: str | None, wo
         results.append(write_study(s, [r for r, o in zip(runs, owners) if o == s.name], out))
         print(f"- {s.title}")
     sections = []
+    for spec in defects:
+        sections.append(defect_section(spec, out, fmu, scheduler, workers))
+        print(f"- defects {spec}")
     for spec in systems:
         sections.append(system_section(spec, out))
         print(f"- system {spec}")
@@ -65,6 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2, help="workers of the embedded LocalCluster")
     p.add_argument("--only", nargs="*", default=None, help="study names to run (default: all)")
     p.add_argument("--system", action="append", default=[], help="a coupled system to run in libcosim (report TOML)")
+    p.add_argument("--defects", action="append", default=[], help="a defect study (TOML, as defects/spalls.toml)")
+    p = sub.add_parser("defects", help="run a defect study file (TOML) and write its figures, CSV and index")
+    p.add_argument("study")
+    p.add_argument("--out", default="defects")
+    p.add_argument("--scheduler", default=None)
+    p.add_argument("--workers", type=int, default=2)
     p = sub.add_parser("sweep", help="run a study file (TOML) and write its figures and CSV")
     p.add_argument("study")
     p.add_argument("--out", default="sweep")
@@ -84,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
         studies = [Study.load(f) for f in sorted(STUDIES.glob("*.toml"))]
         if args.only:
             studies = [s for s in studies if s.name in args.only]
-        _report(studies, Path(args.out), args.fmu, args.scheduler, args.workers, args.system)
+        _report(studies, Path(args.out), args.fmu, args.scheduler, args.workers, args.system, args.defects)
+    elif args.command == "defects":
+        _report([], Path(args.out), args.fmu, args.scheduler, args.workers, defects=[args.study])
     elif args.command == "sweep":
         _report([Study.load(args.study)], Path(args.out), args.fmu, args.scheduler, args.workers)
     else:

@@ -280,7 +280,8 @@ def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, s
             parts.append("<p>Data: " + ", ".join(f"<a href='{f}'>{f}</a>" for f in sec["files"] if f.endswith(".csv")) + "</p>")
     for system in systems:
         parts.append(f"<h2>{html.escape(system['title'])}</h2><p>{html.escape(system['description'])} "
-                     f"System file: <code>{html.escape(system['source'])}</code>.</p>")
+                     f"Source: <code>{html.escape(system['source'])}</code>.</p>")
+        parts.append(system.get("html", ""))
         for f in system["files"]:
             if f.endswith(".png"):
                 parts.append(f"<div><img src='{f}' alt='{f}'></div>")

@@ -117,9 +117,10 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
 
 
 def run_cases(cases: list[Case], fmu_path: str, transient: float | list[float], scheduler: str | None = None,
-              workers: int = 2, progress: bool = True) -> list[dict]:
+              workers: int = 2, progress: bool = True, reducer=None) -> list[dict]:
     """Runs cases on Dask, in order; ``scheduler`` is an address, or None for an embedded LocalCluster.
-    ``transient`` is one for all cases, or one per case."""
+    ``transient`` is one for all cases, or one per case. Each worker reduces its run with
+    ``reducer(case, fmu_path, transient)`` (default :func:`reduce_run`)."""
     from dask.distributed import Client, LocalCluster
     from dask.distributed import progress as show_progress
 
@@ -131,7 +132,7 @@ def run_cases(cases: list[Case], fmu_path: str, transient: float | list[float], 
         client = Client(scheduler)
     try:
         transients = transient if isinstance(transient, list) else [transient] * len(cases)
-        futures = client.map(reduce_run, cases, [str(fmu_path)] * len(cases), transients, pure=False)
+        futures = client.map(reducer or reduce_run, cases, [str(fmu_path)] * len(cases), transients, pure=False)
         if progress and sys.stdout.isatty():
             show_progress(futures, notebook=False)
             print()
