@@ -103,8 +103,15 @@ struct Fmu<'a> {
     extra: Vec<(&'a str, String)>,
 }
 
-fn documentation(template: &str, variables: &str, guid: &str) -> String {
-    template.replace("{{VARIABLES}}", variables).replace("{{GUID}}", guid)
+/// An FMU's index.html: its template with the variable table, the GUID, and the spall
+/// paragraph both FMUs share (spalls.html) with the FMU's own sentence on window edges.
+fn documentation(template: &str, variables: &str, guid: &str, spall_edges: &str) -> String {
+    let spalls = include_str!("spalls.html");
+    let spalls = spalls.split_once("-->\n").map_or(spalls, |(_, body)| body);
+    template
+        .replace("{{SPALLS}}", &spalls.replace("{{SPALL_EDGES}}", spall_edges))
+        .replace("{{VARIABLES}}", variables)
+        .replace("{{GUID}}", guid)
 }
 
 fn write_fmu(out_dir: &Path, libraries: &[(&Platform, Vec<u8>)], fmu: &Fmu, model_document: &str) -> PathBuf {
@@ -150,13 +157,25 @@ fn main() {
         Fmu {
             identifier: variables::MODEL_IDENTIFIER,
             model_description: MODEL_DESCRIPTION,
-            documentation: documentation(include_str!("index.html"), variables::VARIABLES_HTML, variables::GUID),
+            documentation: documentation(
+                include_str!("index.html"),
+                variables::VARIABLES_HTML,
+                variables::GUID,
+                "The integrator ends a step at every edge of a spall's window (a known function of θ_s), \
+                 so the rectangular profile's jumps are never stepped over.",
+            ),
             extra: vec![("reference_default_experiment.csv", reference_results())],
         },
         Fmu {
             identifier: element::MODEL_IDENTIFIER,
             model_description: element::MODEL_DESCRIPTION,
-            documentation: documentation(include_str!("element.html"), element::VARIABLES_HTML, element::GUID),
+            documentation: documentation(
+                include_str!("element.html"),
+                element::VARIABLES_HTML,
+                element::GUID,
+                "The profile is evaluated at the θ_s of each communication point; the master integrates \
+                 the journal across a rectangular spall's jumps, so small communication steps follow it best.",
+            ),
             extra: vec![],
         },
     ];

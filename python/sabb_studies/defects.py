@@ -258,120 +258,137 @@ def _is_base(r: dict, study: DefectStudy) -> bool:
     return r["depth"] == study.base["depth"] and r["width"] == study.base["width"]
 
 
+def _save(fig, out: Path, name: str, title: str) -> str:
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=100)
+    plt.close(fig)
+    return name
+
+
+def _envelope_figure(study: DefectStudy, base: dict[str, dict], sigma: float, out: Path) -> str:
+    """The base case's envelope spectra, race by channel, with the fault lines marked
+    and the four largest lines named."""
+    import matplotlib.pyplot as plt
+
+    colours = plt.get_cmap("tab10").colors
+    fig, axes = plt.subplots(len(study.races), len(study.channels),
+                             figsize=(5.2 * len(study.channels), 3.6 * len(study.races)), squeeze=False)
+    for row, race in enumerate(study.races):
+        r = base[race]
+        ff = r["ff"]
+        key = "BPFO" if race == "or" else "BPFI"
+        for col, ch in enumerate(study.channels):
+            ax = axes[row][col]
+            f, a = r["spectra"]["freq"], r["spectra"][ch]
+            ax.plot(f, a, lw=0.7, color="k")
+            top = max(a[(f >= 2.0) & (f <= study.lines_up_to)])
+            for k in range(1, 5):
+                ax.axvline(k * ff[key], color=colours[0], lw=0.8, ls="--", alpha=0.8, label=f"k·{key}" if k == 1 else None)
+                if race == "ir":
+                    for m in (-1, 1):
+                        ax.axvline(k * ff[key] + m * ff["f_s"], color=colours[1], lw=0.7, ls=":",
+                                   label="k·BPFI ± f_s" if (k, m) == (1, -1) else None)
+            ax.axvline(ff["f_s"], color=colours[2], lw=0.7, ls="-.", label="f_s")
+            # Labels at staggered heights, so that neighbouring lines' do not overlap.
+            for rank, (f_line, rel) in enumerate(r["lines"][ch][:4]):
+                name = explain(f_line, ff, r["df"]) or "?"
+                ax.annotate(f"{name}: {f_line:.2f} Hz", (f_line, rel * top), xytext=(f_line + 12.0, top * (1.55 - 0.13 * rank)),
+                            fontsize=7, ha="left", va="center", arrowprops={"arrowstyle": "-", "lw": 0.5, "color": "0.4"})
+            ax.set_xlim(0, study.lines_up_to)
+            ax.set_ylim(0, top * 1.65)
+            ax.set_title(f"{RACES[race]} spall, {ch}: envelope spectrum", fontsize=9)
+            ax.set_xlabel("frequency (Hz)")
+            ax.set_ylabel("envelope amplitude (m/s²)")
+            ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
+    return _save(fig, out, f"{study.name}_{_regime(sigma)}_envelope.png",
+                 f"{_regime(sigma)} regime (σ = {sigma:g} s): depth {study.base['depth'] * 1e6:g} µm, "
+                 f"width {study.base['width']:g} rad, band {study.band[0]:g}–{study.band[1]:g} Hz")
+
+
+def _series_figure(study: DefectStudy, base: dict[str, dict], sigma: float, out: Path) -> str:
+    """The impacts and Q_max over two shaft revolutions of the base case."""
+    import matplotlib.pyplot as plt
+
+    colours = plt.get_cmap("tab10").colors
+    fig, axes = plt.subplots(2, len(study.races), figsize=(6.5 * len(study.races), 5.6), squeeze=False, sharex=True)
+    for col, race in enumerate(study.races):
+        s = base[race]["series"]
+        t = s["time"] - s["time"][0]
+        for i, ax_name in enumerate(("a_x", "a_y", "a_z")):
+            axes[0][col].plot(t, s[ax_name], lw=0.6, color=colours[i], label=ax_name)
+        axes[0][col].set_ylabel("acceleration (m/s²)")
+        axes[0][col].set_title(f"{RACES[race]} spall: two shaft revolutions")
+        axes[0][col].legend(fontsize=7)
+        axes[1][col].plot(t, s["Q_max"], lw=0.7, color="k")
+        axes[1][col].set_ylabel("Q_max (N)")
+        axes[1][col].set_xlabel("time in the window (s)")
+    return _save(fig, out, f"{study.name}_{_regime(sigma)}_series.png", f"{_regime(sigma)} regime (σ = {sigma:g} s)")
+
+
+def _sweeps_figure(study: DefectStudy, runs: list[dict], sigma: float, out: Path) -> str:
+    """RMS acceleration, the largest Q_max and the fault line against depth and width."""
+    import matplotlib.pyplot as plt
+
+    colours = plt.get_cmap("tab10").colors
+    fig, axes = plt.subplots(3, 2, figsize=(11, 10), squeeze=False)
+    for race_i, race in enumerate(study.races):
+        mine = [r for r in runs if r["sigma"] == sigma and r["race"] == race]
+        line = "BPFO" if race == "or" else "BPFI"
+        for j, (what, unit, scale) in enumerate((("depth", "µm", 1e6), ("width", "rad", 1.0))):
+            other = "width" if what == "depth" else "depth"
+            sel = sorted((r for r in mine if r[other] == study.base[other]), key=lambda r: r[what])
+            x = [r[what] * scale for r in sel]
+            style = {"color": colours[race_i], "label": RACES[race]}
+            axes[0][j].plot(x, [math.hypot(*r["rms"].values()) for r in sel], "o-", **style)
+            axes[1][j].plot(x, [r["q_max"] for r in sel], "s-", **style)
+            axes[2][j].plot(x, [fault_level(r, study.channels[0], line) for r in sel], "^-", color=colours[race_i],
+                            label=f"{RACES[race]}: {line}")
+            for row in range(3):
+                axes[row][j].set_xlabel(f"spall {what} ({unit})")
+    axes[0][0].set_ylabel("RMS |a| (m/s²)")
+    axes[1][0].set_ylabel("largest Q_max (N)")
+    axes[2][0].set_ylabel(f"envelope line in {study.channels[0]} (m/s²)")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(fig, out, f"{study.name}_{_regime(sigma)}_sweeps.png", f"{_regime(sigma)} regime (σ = {sigma:g} s): sweeps")
+
+
+def _lines_table(study: DefectStudy, base: dict[str, dict], sigma: float) -> str:
+    """The envelope lines above 10 %: how many, which have no name, the largest with theirs."""
+    rows = [f"<h3>{_regime(sigma)} regime (σ = {sigma:g} s): envelope lines above 10 % of the largest, base case</h3>",
+            "<table><tr><th>spall</th><th>channel</th><th>lines ≥ 10 %</th><th>without a name</th>"
+            "<th>the eight largest (Hz, level, name)</th></tr>"]
+    for race in study.races:
+        r = base[race]
+        for ch in study.channels:
+            named = [(f, rel, explain(f, r["ff"], r["df"])) for f, rel in r["lines"][ch]]
+            unnamed = ", ".join(f"{f:.2f} Hz ({rel:.2f})" for f, rel, n in named if n is None) or "none"
+            top = "; ".join(f"{f:.2f}, {rel:.2f}, {html.escape(n or '?')}" for f, rel, n in named[:8])
+            rows.append(f"<tr><td>{RACES[race]}</td><td>{ch}</td><td>{len(named)}</td><td>{unnamed}</td><td>{top}</td></tr>")
+    rows.append("</table>")
+    return "\n".join(rows)
+
+
 def defect_section(spec_path: str | Path, out: Path, fmu_path: str, scheduler: str | None = None, workers: int = 2) -> dict:
     """Runs the defect study of ``spec_path`` and writes its figures and CSV into ``out``;
     returns the report's section (title, description, files, html)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     study = DefectStudy.load(spec_path)
     runs = run_defect_study(study, fmu_path, scheduler, workers)
     out.mkdir(parents=True, exist_ok=True)
     files, body = [], []
-    colours = plt.get_cmap("tab10").colors
     for sigma in study.regimes:
-        tag = _regime(sigma)
         base = {r["race"]: r for r in runs if r["sigma"] == sigma and _is_base(r, study)}
-        # Envelope spectra of the base case, with the fault lines marked.
-        fig, axes = plt.subplots(len(study.races), len(study.channels), figsize=(5.2 * len(study.channels), 3.6 * len(study.races)),
-                                 squeeze=False)
-        for row, race in enumerate(study.races):
-            r = base[race]
-            ff = r["ff"]
-            for col, ch in enumerate(study.channels):
-                ax = axes[row][col]
-                f, a = r["spectra"]["freq"], r["spectra"][ch]
-                ax.plot(f, a, lw=0.7, color="k")
-                top = max(a[(f >= 2.0) & (f <= study.lines_up_to)])
-                key = "BPFO" if race == "or" else "BPFI"
-                for k in range(1, 5):
-                    ax.axvline(k * ff[key], color=colours[0], lw=0.8, ls="--", alpha=0.8,
-                               label=f"k·{key}" if k == 1 else None)
-                    if race == "ir":
-                        for m in (-1, 1):
-                            ax.axvline(k * ff[key] + m * ff["f_s"], color=colours[1], lw=0.7, ls=":",
-                                       label="k·BPFI ± f_s" if (k, m) == (1, -1) else None)
-                ax.axvline(ff["f_s"], color=colours[2], lw=0.7, ls="-.", label="f_s")
-                # The four largest lines, labelled at staggered heights so that neighbours
-                # do not overwrite each other.
-                for rank, (f_line, rel) in enumerate(r["lines"][ch][:4]):
-                    name = explain(f_line, ff, r["df"]) or "?"
-                    ax.annotate(f"{name}: {f_line:.2f} Hz", (f_line, rel * top), xytext=(f_line + 12.0, top * (1.55 - 0.13 * rank)),
-                                fontsize=7, ha="left", va="center", arrowprops={"arrowstyle": "-", "lw": 0.5, "color": "0.4"})
-                ax.set_xlim(0, study.lines_up_to)
-                ax.set_ylim(0, top * 1.65)
-                ax.set_title(f"{RACES[race]} spall, {ch}: envelope spectrum", fontsize=9)
-                ax.set_xlabel("frequency (Hz)")
-                ax.set_ylabel("envelope amplitude (m/s²)")
-                ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
-        fig.suptitle(f"{tag} regime (σ = {sigma:g} s): depth {study.base['depth'] * 1e6:g} µm, width {study.base['width']:g} rad, "
-                     f"band {study.band[0]:g}–{study.band[1]:g} Hz")
-        fig.tight_layout()
-        name = f"{study.name}_{tag}_envelope.png"
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        files.append(name)
-        # Time series: the impacts, and Q_max, over two shaft revolutions.
-        fig, axes = plt.subplots(2, len(study.races), figsize=(6.5 * len(study.races), 5.6), squeeze=False, sharex=True)
-        for col, race in enumerate(study.races):
-            s = base[race]["series"]
-            t = s["time"] - s["time"][0]
-            for i, ax_name in enumerate(("a_x", "a_y", "a_z")):
-                axes[0][col].plot(t, s[ax_name], lw=0.6, color=colours[i], label=ax_name)
-            axes[0][col].set_ylabel("acceleration (m/s²)")
-            axes[0][col].set_title(f"{RACES[race]} spall: two shaft revolutions")
-            axes[0][col].legend(fontsize=7)
-            axes[1][col].plot(t, s["Q_max"], lw=0.7, color="k")
-            axes[1][col].set_ylabel("Q_max (N)")
-            axes[1][col].set_xlabel("time in the window (s)")
-        fig.suptitle(f"{tag} regime (σ = {sigma:g} s)")
-        fig.tight_layout()
-        name = f"{study.name}_{tag}_series.png"
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        files.append(name)
-        # Sweeps: RMS acceleration, largest Q_max and the fault line against depth and width.
-        fig, axes = plt.subplots(3, 2, figsize=(11, 10), squeeze=False)
-        for race_i, race in enumerate(study.races):
-            mine = [r for r in runs if r["sigma"] == sigma and r["race"] == race]
-            for j, (what, values, unit, scale) in enumerate((("depth", study.depths, "µm", 1e6), ("width", study.widths, "rad", 1.0))):
-                other = "width" if what == "depth" else "depth"
-                sel = sorted((r for r in mine if r[other] == study.base[other]), key=lambda r: r[what])
-                x = [r[what] * scale for r in sel]
-                axes[0][j].plot(x, [math.hypot(*r["rms"].values()) for r in sel], "o-", color=colours[race_i], label=RACES[race])
-                axes[1][j].plot(x, [r["q_max"] for r in sel], "s-", color=colours[race_i], label=RACES[race])
-                line = "BPFO" if race == "or" else "BPFI"
-                axes[2][j].plot(x, [fault_level(r, study.channels[0], line) for r in sel], "^-", color=colours[race_i],
-                                label=f"{RACES[race]}: {line}")
-                for row in range(3):
-                    axes[row][j].set_xlabel(f"spall {what} ({unit})")
-        axes[0][0].set_ylabel("RMS |a| (m/s²)")
-        axes[1][0].set_ylabel("largest Q_max (N)")
-        axes[2][0].set_ylabel(f"envelope line in {study.channels[0]} (m/s²)")
-        for ax in axes.flat:
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        fig.suptitle(f"{tag} regime (σ = {sigma:g} s): sweeps")
-        fig.tight_layout()
-        name = f"{study.name}_{tag}_sweeps.png"
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        files.append(name)
-        # The lines above 10 %: how many, which have no name, and the largest with theirs.
-        body.append(f"<h3>{tag} regime (σ = {sigma:g} s): envelope lines above 10 % of the largest, base case</h3>")
-        body.append("<table><tr><th>spall</th><th>channel</th><th>lines ≥ 10 %</th><th>without a name</th>"
-                    "<th>the eight largest (Hz, level, name)</th></tr>")
-        for race in study.races:
-            r = base[race]
-            for ch in study.channels:
-                found = r["lines"][ch]
-                named = [(f, rel, explain(f, r["ff"], r["df"])) for f, rel in found]
-                unnamed = ", ".join(f"{f:.2f} Hz ({rel:.2f})" for f, rel, n in named if n is None) or "none"
-                top = "; ".join(f"{f:.2f}, {rel:.2f}, {html.escape(n or '?')}" for f, rel, n in named[:8])
-                body.append(f"<tr><td>{RACES[race]}</td><td>{ch}</td><td>{len(found)}</td><td>{unnamed}</td><td>{top}</td></tr>")
-        body.append("</table>")
+        files += [_envelope_figure(study, base, sigma, out), _series_figure(study, base, sigma, out),
+                  _sweeps_figure(study, runs, sigma, out)]
+        body.append(_lines_table(study, base, sigma))
     ff = runs[0]["ff"]
     df = runs[0]["df"]
     share = explained_fraction(ff, 2.0, study.lines_up_to, df)

@@ -76,7 +76,7 @@ pub struct Spall {
     /// Angular width Δφ (rad).
     pub width: f64,
     /// Centre φ (rad), measured like ψ from the +y axis: fixed in space on the outer
-    /// race, turning with θ_s on the inner one.
+    /// race; on the inner one relative to the shaft, at the azimuth θ_s + φ.
     pub position: f64,
     /// The row whose balls pass over it, 1 or 2.
     pub row: usize,

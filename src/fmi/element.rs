@@ -316,7 +316,8 @@ impl Variables for ElementInstance {
     }
 
     fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
-        if let Some(value) = self.params.get(v.name) {
+        // Only a parameter is looked up by name: an exchange's outputs go straight on.
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.params.get(v.name)).flatten() {
             return Ok(value);
         }
         let r = v.vr;
@@ -342,7 +343,7 @@ impl Variables for ElementInstance {
     }
 
     fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = self.params.get(v.name) {
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.params.get(v.name)).flatten() {
             return Ok(value as i32);
         }
         Ok(match v.vr {

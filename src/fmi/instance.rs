@@ -206,7 +206,7 @@ impl Instance {
 
     /// Sets input or parameter `v`, already checked, to `value`.
     fn apply(config: &mut Config, inputs: &mut Inputs, rates: &mut Inputs, v: &VariableInfo, value: f64) {
-        if config.params.set(v.name, value) {
+        if v.causality == Causality::Parameter && config.params.set(v.name, value) {
             return;
         }
         match v.vr {
@@ -299,7 +299,8 @@ impl Variables for Instance {
 
     fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
         let c = &self.config;
-        if let Some(value) = c.params.get(v.name) {
+        // Only a parameter is looked up by name: an exchange's outputs go straight on.
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| c.params.get(v.name)).flatten() {
             return Ok(value);
         }
         Ok(match v.vr {
@@ -323,7 +324,7 @@ impl Variables for Instance {
     }
 
     fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = self.config.params.get(v.name) {
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.config.params.get(v.name)).flatten() {
             return Ok(value as i32);
         }
         Ok(match v.vr {
