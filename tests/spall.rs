@@ -210,3 +210,43 @@ fn an_inner_spall_turns_with_the_shaft() {
     assert!(top_load(outer.clone(), 0.02 / ratio) < top_load(BearingParams::default(), 0.02 / ratio));
     assert_eq!(top_load(outer, 0.03 / ratio), top_load(BearingParams::default(), 0.03 / ratio));
 }
+
+#[test]
+fn the_force_element_over_a_spall_keeps_its_exact_derivatives() {
+    // Ball 0 of row 1 over both spalls at θ_s = 0.4 (cage at 0.159 rad): ∂F_t/∂q against
+    // central differences of F_t, for both profiles and both damping laws.
+    for profile in [SpallProfile::HalfSine, SpallProfile::Rectangular] {
+        for damping_law in [sabb::bearing::DampingLaw::Tangent, sabb::bearing::DampingLaw::Secant] {
+            let params = BearingParams {
+                spall_or: Spall { depth: 3e-6, width: 0.3, position: 0.21, row: 1 },
+                spall_ir: Spall { depth: 2e-6, width: 0.3, position: -0.2, row: 1 },
+                spall_profile: profile,
+                damping_law,
+                ..Default::default()
+            };
+            let b = Bearing::new(params);
+            let (q, v, theta) = (Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-3, -2e-3, 3e-4), 0.4);
+            let plain = Bearing::new(BearingParams { spall_profile: profile, damping_law, ..Default::default() });
+            assert!(
+                b.element_force(&q, &v, theta).transmitted_force.y
+                    < plain.element_force(&q, &v, theta).transmitted_force.y
+            );
+            let exact = b.element_forces(&q, &v, theta).stiffness;
+            for m in 0..3 {
+                let h = 1e-11;
+                let (mut qp, mut qm) = (q, q);
+                qp[m] += h;
+                qm[m] -= h;
+                let fd = (b.element_force(&qp, &v, theta).transmitted_force
+                    - b.element_force(&qm, &v, theta).transmitted_force)
+                    / (2.0 * h);
+                let scale = exact.column(m).amax();
+                assert!(
+                    (exact.column(m) - fd).amax() <= 1e-5 * scale,
+                    "{profile:?} {damping_law:?} column {m}: {} vs {fd}",
+                    exact.column(m)
+                );
+            }
+        }
+    }
+}

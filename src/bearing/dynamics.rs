@@ -265,7 +265,7 @@ impl Bearing {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bearing::BearingParams;
+    use crate::bearing::{BearingParams, Spall, SpallProfile};
 
     #[test]
     fn free_fall_without_contact() {
@@ -282,7 +282,20 @@ mod tests {
             smooth.clone(),
             BearingParams { p_irw: 2e-6, n_irw: 7, theta0_irw: 0.3, ..smooth.clone() },
             BearingParams { p_orw: 1.5e-6, n_orw: 9, theta0_orw: -0.2, ..smooth.clone() },
-            BearingParams { p_irw: 1e-6, n_irw: 5, p_orw: 1e-6, n_orw: 11, sigma: 2.5e-5, ..smooth },
+            BearingParams { p_irw: 1e-6, n_irw: 5, p_orw: 1e-6, n_orw: 11, sigma: 2.5e-5, ..smooth.clone() },
+            // A spall on each race under ball 0 of row 1 at θ_s = 0.4 (u = −0.05 and −0.04
+            // rad, inside the 0.3 rad windows), both profiles: dd/dθ_s in the θ_s column.
+            BearingParams {
+                spall_or: Spall { depth: 3e-6, width: 0.3, position: 0.21, row: 1 },
+                spall_ir: Spall { depth: 2e-6, width: 0.3, position: -0.2, row: 1 },
+                ..smooth.clone()
+            },
+            BearingParams {
+                spall_or: Spall { depth: 3e-6, width: 0.3, position: 0.21, row: 1 },
+                spall_ir: Spall { depth: 2e-6, width: 0.3, position: -0.2, row: 1 },
+                spall_profile: SpallProfile::Rectangular,
+                ..smooth
+            },
         ];
         for params in wavy {
             let b = Bearing::new(params.clone());
