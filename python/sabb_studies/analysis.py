@@ -6,18 +6,17 @@ import math
 
 import numpy as np
 
-MASS = 2.0
 AXES = ("x", "y", "z")
 
 
-def cage_ratio(f_or: float = 2.965) -> float:
+def cage_ratio(f_or: float) -> float:
     """ω_c/ω_s = (r_or − D_b)/(2 r_or − D_b) (eq. 1)."""
     return (f_or - 1.0) / (2.0 * f_or - 1.0)
 
 
-def characteristic_frequencies(omega_s: float, n_b: int, n_irw: int = 0, n_orw: int = 0) -> dict[str, float]:
+def characteristic_frequencies(omega_s: float, n_b: int, f_or: float, n_irw: int = 0, n_orw: int = 0) -> dict[str, float]:
     """The lines of docs/model.md §10 in Hz, by name."""
-    ws, wc = omega_s, cage_ratio() * omega_s
+    ws, wc = omega_s, cage_ratio(f_or) * omega_s
     hz = 1.0 / (2.0 * math.pi)
     lines = {"ω_s": ws * hz, "ω_c·N_b": wc * n_b * hz}
     if n_irw:
@@ -56,8 +55,8 @@ def window(result: dict[str, np.ndarray], transient: float) -> dict[str, np.ndar
     return {k: v[keep] for k, v in result.items()}
 
 
-def metrics(steady: dict[str, np.ndarray], mass: float = MASS) -> dict[str, float]:
-    """Vibration and stiffness figures of the steady part of a run."""
+def metrics(steady: dict[str, np.ndarray], mass: float) -> dict[str, float]:
+    """Vibration and stiffness figures of the steady part of a run of a rotor of ``mass`` (kg)."""
     m: dict[str, float] = {}
     for ax in AXES:
         a = steady[f"a_{ax}"]

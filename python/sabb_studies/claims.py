@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import ast
 import math
+import operator
 
 import numpy as np
 
 from . import analysis
 
-M, G = 2.0, 9.81
+_OPERATORS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+              ast.USub: operator.neg, ast.UAdd: operator.pos}
 
 
 def _trend(values: list[float], kind: str) -> bool:
@@ -29,10 +32,34 @@ def _trend(values: list[float], kind: str) -> bool:
     raise ValueError(f"unknown trend {kind}")
 
 
-def _frequency(expression: str, omega_s: float, value: float) -> float:
-    """A line's frequency in Hz from an expression in ws, wc (rad/s) and value."""
-    namespace = {"ws": omega_s, "wc": analysis.cage_ratio() * omega_s, "value": value, "pi": math.pi}
-    return eval(expression, {"__builtins__": {}}, namespace) / (2.0 * math.pi)  # noqa: S307 - shipped study files
+def _frequency(expression: str, omega_s: float, value: float, f_or: float) -> float:
+    """A line's frequency in Hz from an arithmetic expression in ws, wc (rad/s, wc from the
+    run's f_or), value (the swept value) and pi: numbers, those names, + − * / and brackets.
+    The expression is parsed, never executed: anything else is refused."""
+    names = {"ws": omega_s, "wc": analysis.cage_ratio(f_or) * omega_s, "value": value, "pi": math.pi}
+
+    def evaluate(node: ast.AST) -> float:
+        if isinstance(node, ast.Expression):
+            return evaluate(node.body)
+        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id in names:
+            return names[node.id]
+        if isinstance(node, ast.BinOp) and type(node.op) in _OPERATORS:
+            return _OPERATORS[type(node.op)](evaluate(node.left), evaluate(node.right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _OPERATORS:
+            return _OPERATORS[type(node.op)](evaluate(node.operand))
+        raise ValueError(f"line frequency {expression!r}: only numbers, ws, wc, value, pi, + - * / and brackets")
+
+    return evaluate(ast.parse(expression, mode="eval")) / (2.0 * math.pi)
+
+
+def unbalance_speed(study, parameters: dict[str, float]) -> float:
+    """The ω_s (rad/s) at which the unbalance force reaches the radial load, F_u = F_y + M·g
+    (eq. 23 at q ≈ 0), with M, g and e of the run."""
+    m, g, e = parameters["M"], parameters["g"], parameters["e"]
+    radial = study.inputs["F_y"] + m * g
+    return math.sqrt(radial / (m * e)) if e > 0 else math.inf
 
 
 def evaluate(study, runs: list[dict]) -> list[dict]:
@@ -68,7 +95,7 @@ def _check(claim: dict, runs: list[dict], omega_s: float, study) -> tuple[bool, 
             run = next(r for r in runs if math.isclose(r["value"], value, rel_tol=1e-9, abs_tol=1e-15))
             freq = run["spectra"]["freq"]
             for expression in claim["frequencies"]:
-                hz = _frequency(expression, omega_s, value)
+                hz = _frequency(expression, omega_s, value, run["parameters"]["f_or"])
                 seen = [ax for ax in axes if analysis.has_line(freq, run["spectra"][f"a_{ax}"], hz)]
                 ok = (len(seen) == len(axes) if each else bool(seen)) if present else not seen
                 results.append(ok)
@@ -78,7 +105,7 @@ def _check(claim: dict, runs: list[dict], omega_s: float, study) -> tuple[bool, 
     if kind == "line_growth":
         amplitudes = []
         for r in runs:
-            hz = _frequency(claim["frequency"], omega_s, r["value"])
+            hz = _frequency(claim["frequency"], omega_s, r["value"], r["parameters"]["f_or"])
             freq, amp = r["spectra"]["freq"], r["spectra"][f"a_{claim['axis']}"]
             i = int(round(hz / (freq[1] - freq[0])))
             amplitudes.append(float(amp[i - 1 : i + 2].max()))
@@ -93,9 +120,7 @@ def _check(claim: dict, runs: list[dict], omega_s: float, study) -> tuple[bool, 
         rms = np.sqrt(np.convolve((a_z - np.mean(a_z)) ** 2, np.ones(width) / width, mode="same"))
         ramp = t <= study.inputs["omega_s"] / study.omega_rate
         omega_peak = float(omega[ramp][np.argmax(rms[ramp])])
-        e = study.parameters.get("e", 0.0)
-        radial = study.inputs["F_y"] + M * G
-        omega_star = math.sqrt(radial / (M * e)) if e > 0 else math.inf
+        omega_star = unbalance_speed(study, run["parameters"])
         ok = abs(omega_peak - omega_star) <= 0.2 * omega_star
         return ok, (f"a_z RMS (50 ms windows) peaks at ω_s = {omega_peak:.1f} rad/s during the ramp; "
                     f"F_u = F_y + M g at ω_s = {omega_star:.1f} rad/s")

@@ -21,19 +21,10 @@ import numpy as np
 from scipy import signal
 
 from . import analysis
-from .simulate import Case, run
+from .simulate import Case, parameters_of, run
 
 DEFECT_STUDIES = Path(__file__).resolve().parent / "defects"
 RACES = {"or": "outer race", "ir": "inner race"}
-
-
-def parameters_of(fmu_path: str | Path, overrides: dict[str, float] | None = None) -> dict[str, float]:
-    """Every parameter's value for a run: the FMU's start values, then ``overrides``."""
-    from fmpy import read_model_description
-
-    md = read_model_description(str(fmu_path))
-    values = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.start is not None}
-    return values | dict(overrides or {})
 
 
 def fault_frequencies(omega_s: float, p: dict[str, float]) -> dict[str, float]:

@@ -37,13 +37,12 @@ def value_label(study: Study, value: float) -> str:
     return f"{study.sweep} = {text} {study.display_unit}".strip()
 
 
-def _lines_for(study: Study, value: float) -> dict[str, float]:
-    params = dict(study.parameters)
-    if study.sweep and study.sweep not in ("F_x", "F_y", "F_z", "omega_s"):
-        params[study.sweep] = value
+def _lines_for(study: Study, run: dict) -> dict[str, float]:
+    """The characteristic lines of a run, from the parameters it ran with."""
+    p = run["parameters"]
     return analysis.characteristic_frequencies(
-        study.inputs["omega_s"], int(params.get("N_b", 11)), int(params.get("N_irw", 0)) if params.get("P_irw", 0) else 0,
-        int(params.get("N_orw", 0)) if params.get("P_orw", 0) else 0)
+        study.inputs["omega_s"], int(p["N_b"]), p["f_or"], int(p["N_irw"]) if p["P_irw"] else 0,
+        int(p["N_orw"]) if p["P_orw"] else 0)
 
 
 def _chosen(study: Study, runs: list[dict], most: int = 5) -> list[dict]:
@@ -113,7 +112,7 @@ def spectra_figure(study: Study, runs: list[dict], sigma: float, out: Path, tag:
     band = freq <= f_max
     header, columns = ["frequency (Hz)"], [freq[band]]
     for i, r in enumerate(chosen):
-        lines = _lines_for(study, r["value"])
+        lines = _lines_for(study, r)
         for j, ax in enumerate(AXES):
             amp = r["spectra"][f"a_{ax}"][band]
             a = axes[i, j]
@@ -185,9 +184,8 @@ def start_figure(study: Study, run: dict, sigma: float, out: Path, tag: str) -> 
     axes[3].set_ylabel("F_b (N)")
     axes[3].legend(fontsize=7, loc="upper left")
     axes[4].plot(t, omega, label="ω_s")
-    e = study.parameters.get("e", 0.0)
-    axes[4].plot(t, np.sqrt((study.inputs["F_y"] + claims.M * claims.G) / (claims.M * e)) * np.ones_like(t), "--",
-                 label="ω_s at which F_u = F_y + M g")
+    omega_star = claims.unbalance_speed(study, run["parameters"])
+    axes[4].plot(t, omega_star * np.ones_like(t), "--", label="ω_s at which F_u = F_y + M g")
     axes[4].set_ylabel("ω_s (rad/s)")
     axes[4].set_xlabel("time (s)")
     axes[4].legend(fontsize=7, loc="upper left")

@@ -51,6 +51,14 @@ def _unpacked(fmu_path: str) -> tuple[str, object]:
     return directory, read_model_description(fmu_path)
 
 
+def parameters_of(fmu_path: str, overrides: dict[str, float] | None = None) -> dict[str, float]:
+    """Every parameter's value for a run: the FMU's start values, then ``overrides``. What
+    the analysis reads (M, f_or, N_b …), so that a study that changes them is judged right."""
+    _, md = _unpacked(str(fmu_path))
+    values = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.start is not None}
+    return values | dict(overrides or {})
+
+
 def run(case: Case, fmu_path: str) -> dict[str, np.ndarray]:
     """Simulates ``case``; returns ``time`` and every output, one sample per communication point."""
     directory, md = _unpacked(str(fmu_path))

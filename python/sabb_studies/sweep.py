@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis
-from .simulate import Case, run
+from .simulate import Case, parameters_of, run
 
 INPUTS = ("F_x", "F_y", "F_z", "omega_s")
 
@@ -91,6 +91,7 @@ class Study:
 def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
     """Runs a case and keeps what the report needs: metrics, spectra, short series."""
     result = run(case, fmu_path)
+    parameters = parameters_of(fmu_path, dict(case.parameters))
     meta = dict(case.meta)
     steady = analysis.window(result, transient)
     dt = case.output_interval
@@ -108,7 +109,8 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
         "label": case.label,
         "sigma": meta.get("sigma"),
         "value": meta.get("value"),
-        "metrics": analysis.metrics(steady),
+        "parameters": parameters,
+        "metrics": analysis.metrics(steady, parameters["M"]),
         "spectra": spectra,
         "last": {k: v[last] for k, v in result.items()},
         "orbit": {k: result[k][orbit] for k in ("delta_x", "delta_y", "delta_z")},

@@ -10,7 +10,7 @@ from sabb_studies.simulate import Case
 from sabb_studies.sweep import reduce_run
 
 WS = 50.0
-WC = analysis.cage_ratio() * WS
+WC = analysis.cage_ratio(2.965) * WS  # Table 2's f_or
 HZ = 1 / (2 * math.pi)
 
 
