@@ -58,6 +58,15 @@ def _save(fig, out: Path, name: str) -> str:
     return name
 
 
+def _colours(n: int) -> list:
+    """n distinct colours: tab10 up to 10 curves, tab20 up to 20, then a sequential map."""
+    if n <= 10:
+        return list(plt.get_cmap("tab10").colors[:n])
+    if n <= 20:
+        return list(plt.get_cmap("tab20").colors[:n])
+    return [plt.get_cmap("viridis")(x) for x in np.linspace(0.0, 1.0, n)]
+
+
 def _write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> str:
     data = np.column_stack(columns)
     np.savetxt(path, data, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
@@ -67,14 +76,15 @@ def _write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> str:
 def series_figure(study: Study, runs: list[dict], sigma: float, out: Path, tag: str) -> list[str]:
     fig, axes = plt.subplots(3, 3, figsize=(13, 8.5), sharex=True)
     header, columns = [], []
-    for r in runs:
+    for r, colour in zip(runs, _colours(len(runs))):
         last = r["last"]
         t = last["time"] - last["time"][0]
         header.append(f"time[{value_label(study, r['value'])}]")
         columns.append(last["time"])
         for row, (key, scale, symbol, unit) in enumerate(SERIES):
             for col, ax in enumerate(AXES):
-                axes[row, col].plot(t * 1e3, last[f"{key}_{ax}"] * scale, lw=0.9, label=value_label(study, r["value"]))
+                axes[row, col].plot(t * 1e3, last[f"{key}_{ax}"] * scale, lw=0.9, color=colour,
+                                    label=value_label(study, r["value"]))
                 axes[row, col].set_ylabel(f"{symbol}_{ax} ({unit})")
                 header.append(f"{key}_{ax}[{value_label(study, r['value'])}]")
                 columns.append(last[f"{key}_{ax}"])
@@ -91,14 +101,16 @@ def series_figure(study: Study, runs: list[dict], sigma: float, out: Path, tag: 
 def orbit_figure(study: Study, runs: list[dict], sigma: float, out: Path, tag: str) -> list[str]:
     fig, ax = plt.subplots(figsize=(6.5, 6))
     header, columns = [], []
-    for r in runs:
+    for r, colour in zip(runs, _colours(len(runs))):
         o = r["orbit"]
-        ax.plot(o["delta_x"] * 1e6, o["delta_y"] * 1e6, lw=0.8, label=value_label(study, r["value"]))
+        ax.plot(o["delta_x"] * 1e6, o["delta_y"] * 1e6, lw=0.8, color=colour, label=value_label(study, r["value"]))
         header += [f"delta_x[{value_label(study, r['value'])}]", f"delta_y[{value_label(study, r['value'])}]"]
         columns += [o["delta_x"], o["delta_y"]]
     ax.set_xlabel("δ_x (µm)")
     ax.set_ylabel("δ_y (µm)")
     ax.invert_yaxis()
+    # Equal scales on both axes: a circular orbit is drawn as a circle.
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{study.title}: shaft-centre orbit, last 1 s\n{regime_name(sigma)}", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
