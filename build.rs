@@ -139,6 +139,9 @@ fn guid(text: &str) -> String {
     format!("{{{}-{}-{}-{}-{}}}", &x[0..8], &x[8..12], &x[12..16], &x[16..20], &x[20..32])
 }
 
+type XmlWriter = Writer<Vec<u8>>;
+
+/// The model description: the root and CoSimulation attributes, then one section each.
 fn xml(spec: &Spec, guid: &str) -> String {
     let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).unwrap();
@@ -171,7 +174,18 @@ fn xml(spec: &Spec, guid: &str) -> String {
         ("providesDirectionalDerivative", if m.provides_directional_derivative { "true" } else { "false" }),
     ])))
     .unwrap();
+    write_units(&mut w);
+    write_log_categories(&mut w);
+    write_default_experiment(&mut w, &spec.experiment);
+    write_variables(&mut w, spec);
+    write_model_structure(&mut w, spec);
+    w.write_event(Event::End(BytesEnd::new("fmiModelDescription"))).unwrap();
+    let mut text = String::from_utf8(w.into_inner()).unwrap();
+    text.push('\n');
+    text
+}
 
+fn write_units(w: &mut XmlWriter) {
     w.write_event(Event::Start(BytesStart::new("UnitDefinitions"))).unwrap();
     for (name, base, display) in UNITS {
         w.write_event(Event::Start(BytesStart::new("Unit").with_attributes([("name", *name)]))).unwrap();
@@ -187,7 +201,9 @@ fn xml(spec: &Spec, guid: &str) -> String {
         w.write_event(Event::End(BytesEnd::new("Unit"))).unwrap();
     }
     w.write_event(Event::End(BytesEnd::new("UnitDefinitions"))).unwrap();
+}
 
+fn write_log_categories(w: &mut XmlWriter) {
     w.write_event(Event::Start(BytesStart::new("LogCategories"))).unwrap();
     for (name, description) in LOG_CATEGORIES {
         w.write_event(Event::Empty(
@@ -196,8 +212,9 @@ fn xml(spec: &Spec, guid: &str) -> String {
         .unwrap();
     }
     w.write_event(Event::End(BytesEnd::new("LogCategories"))).unwrap();
+}
 
-    let e = &spec.experiment;
+fn write_default_experiment(w: &mut XmlWriter, e: &Experiment) {
     let (t0, t1, tol, h) = (
         format!("{:?}", e.start_time),
         format!("{:?}", e.stop_time),
@@ -211,7 +228,10 @@ fn xml(spec: &Spec, guid: &str) -> String {
         ("stepSize", h.as_str()),
     ])))
     .unwrap();
+}
 
+/// ModelVariables: one ScalarVariable per table entry, its value reference its position.
+fn write_variables(w: &mut XmlWriter, spec: &Spec) {
     w.write_event(Event::Start(BytesStart::new("ModelVariables"))).unwrap();
     for (vr, v) in spec.variable.iter().enumerate() {
         let vr_text = vr.to_string();
@@ -246,7 +266,10 @@ fn xml(spec: &Spec, guid: &str) -> String {
         w.write_event(Event::End(BytesEnd::new("ScalarVariable"))).unwrap();
     }
     w.write_event(Event::End(BytesEnd::new("ModelVariables"))).unwrap();
+}
 
+/// ModelStructure: every output, with its declared dependencies among the outputs.
+fn write_model_structure(w: &mut XmlWriter, spec: &Spec) {
     w.write_event(Event::Start(BytesStart::new("ModelStructure"))).unwrap();
     for section in ["Outputs", "InitialUnknowns"] {
         w.write_event(Event::Start(BytesStart::new(section))).unwrap();
@@ -266,14 +289,8 @@ fn xml(spec: &Spec, guid: &str) -> String {
         w.write_event(Event::End(BytesEnd::new(section))).unwrap();
     }
     w.write_event(Event::End(BytesEnd::new("ModelStructure"))).unwrap();
-    w.write_event(Event::End(BytesEnd::new("fmiModelDescription"))).unwrap();
-    let mut text = String::from_utf8(w.into_inner()).unwrap();
-    text.push('\n');
-    text
 }
 
-/// The 1-based indices of the inputs `names` that output `output` depends on, and their
-/// kinds ("dependent": the outputs are nonlinear in their inputs).
 fn dependency_indices(spec: &Spec, output: &str, names: &[String]) -> (String, String) {
     let mut indices = Vec::new();
     for name in names {
