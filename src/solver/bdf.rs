@@ -154,6 +154,58 @@ fn step_change_matrix(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_O
     m
 }
 
+impl Bdf {
+    /// The backward differences after an accepted step with Newton correction
+    /// `correction` to `y_new`.
+    fn update_differences(&mut self, correction: &State, y_new: &State) {
+        let order = self.order;
+        let d = &mut self.differences;
+        d[order + 2] = correction - d[order + 1];
+        d[order + 1] = *correction;
+        for i in (0..=order).rev() {
+            let next = d[i + 1];
+            d[i] += next;
+        }
+        // d[0] is now y_new up to rounding; make it exact, it identifies the history.
+        d[0] = *y_new;
+    }
+
+    /// After order + 1 equal steps: the order (one down, the same, one up) whose error
+    /// estimate allows the largest next step, and that step (Shampine & Reichelt's NDF
+    /// rule, as in SciPy's BDF).
+    fn choose_order_and_step(&mut self, error_norm: f64, safety: f64, y_new: &State) {
+        let order = self.order;
+        let d = &self.differences;
+        let scale = self.atol + y_new.abs() * self.rtol;
+        let error_m =
+            if order > 1 { Self::norm(&(d[order] * error_constant(order - 1)), &scale) } else { f64::INFINITY };
+        let error_p = if order < MAX_ORDER {
+            Self::norm(&(d[order + 2] * error_constant(order + 1)), &scale)
+        } else {
+            f64::INFINITY
+        };
+        let norms = [error_m, error_norm, error_p];
+        let mut best = (1usize, 0.0f64);
+        for (i, &e) in norms.iter().enumerate() {
+            let exponent = -1.0 / (order as f64 + i as f64);
+            let f = if e > 0.0 {
+                libm::pow(e, exponent)
+            } else if e == 0.0 {
+                f64::INFINITY
+            } else {
+                0.0
+            };
+            if f > best.1 {
+                best = (i, f);
+            }
+        }
+        self.order = order + best.0 - 1;
+        let factor = MAX_FACTOR.min(safety * best.1);
+        self.change_step(factor);
+        self.equal_steps = 0;
+    }
+}
+
 impl Integrator for Bdf {
     fn integrate<P: OdeProblem>(
         &mut self,
@@ -271,15 +323,7 @@ impl Integrator for Bdf {
                 *t = t_new;
                 *y = y_new;
                 problem.step_accepted(*t, y);
-                let d = &mut self.differences;
-                d[order + 2] = correction - d[order + 1];
-                d[order + 1] = correction;
-                for i in (0..=order).rev() {
-                    let next = d[i + 1];
-                    d[i] += next;
-                }
-                // d[0] is now y_new up to rounding; make it exact, it identifies the history.
-                d[0] = y_new;
+                self.update_differences(&correction, &y_new);
                 // Past a switch the differences describe a solution that no longer holds.
                 if switch.is_some() {
                     self.forget_history();
@@ -288,33 +332,7 @@ impl Integrator for Bdf {
                 if self.equal_steps < order + 1 {
                     continue;
                 }
-                let scale = self.atol + y_new.abs() * self.rtol;
-                let error_m =
-                    if order > 1 { Self::norm(&(d[order] * error_constant(order - 1)), &scale) } else { f64::INFINITY };
-                let error_p = if order < MAX_ORDER {
-                    Self::norm(&(d[order + 2] * error_constant(order + 1)), &scale)
-                } else {
-                    f64::INFINITY
-                };
-                let norms = [error_m, error_norm, error_p];
-                let mut best = (1usize, 0.0f64);
-                for (i, &e) in norms.iter().enumerate() {
-                    let exponent = -1.0 / (order as f64 + i as f64);
-                    let f = if e > 0.0 {
-                        libm::pow(e, exponent)
-                    } else if e == 0.0 {
-                        f64::INFINITY
-                    } else {
-                        0.0
-                    };
-                    if f > best.1 {
-                        best = (i, f);
-                    }
-                }
-                self.order = order + best.0 - 1;
-                let factor = MAX_FACTOR.min(safety * best.1);
-                self.change_step(factor);
-                self.equal_steps = 0;
+                self.choose_order_and_step(error_norm, safety, &y_new);
                 lu = None;
             }
         }
