@@ -720,7 +720,7 @@ fn setup_experiment_adjusts_an_unusable_tolerance_and_refuses_garbage() {
     }
 }
 
-/// Issue 20's promise for the defect parameters: at their range limits, alone and
+/// The defect parameters' promise: at their range limits, alone and
 /// together, on either race and with either profile, an FMU either refuses (with a
 /// message) or gives finite outputs. The limits are read from the variable table.
 #[test]

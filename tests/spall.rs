@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 use sabb::bearing::{Bearing, BearingParams, ElementForce, Inputs, Spall, SpallProfile};
 use sabb::simulation::{Simulation, SolverSettings};
 
-/// The loads of issue 20's fault-signature cases, F = (0, 2000, 40) N at ω_s = 50 rad/s.
+/// The running condition of the fault-signature cases, F = (0, 2000, 40) N at ω_s = 50 rad/s.
 fn running() -> Inputs {
     Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 }
 }

@@ -1,5 +1,5 @@
 """Localized defects (docs/model.md §3, Spalls): the fault frequencies, and the envelope
-spectra of a spall's fault signature, simulated through the FMU (fmpy), at issue 20's
+spectra of a spall's fault signature, simulated through the FMU (fmpy), at the fault-signature
 conditions: ω_s = 50 rad/s, F = (0, 2000, 40) N, σ = 2.5e-5 s, depth 20 µm, width 0.05 rad."""
 
 import functools
