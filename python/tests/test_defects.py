@@ -109,3 +109,24 @@ def test_the_signature_grows_with_depth(fmu_path):
     for ch in CHANNELS:
         at = lambda s: s[ch][1][np.abs(s[ch][0] - ff["BPFO"]) <= df].max()  # noqa: E731
         assert at(deep) > 1.5 * at(shallow), ch
+
+
+def test_a_users_copy_of_the_defect_study_runs_and_writes_its_section(fmu_path, tmp_path):
+    """The study file is the interface: a trimmed copy of defects/spalls.toml runs on Dask
+    and writes the figures, the CSV and a section whose every line has its name."""
+    spec = (defects.DEFECT_STUDIES / "spalls.toml").read_text()
+    trimmed = (spec.replace("duration = 4.5", "duration = 1.2").replace("regimes = [0.0025, 2.5e-5]", "regimes = [2.5e-5]")
+               .replace("depths = [5e-6, 10e-6, 20e-6, 40e-6]", "depths = [10e-6, 20e-6]")
+               .replace("widths = [0.02, 0.05, 0.1, 0.2]", "widths = [0.05, 0.1]"))
+    assert trimmed.count("1.2") and "regimes = [2.5e-5]" in trimmed, "the shipped study file changed shape"
+    path = tmp_path / "my_spalls.toml"
+    path.write_text(trimmed)
+    study = defects.DefectStudy.load(path)
+    assert len(study.cases()) == 2 * 3, "per race: two depths, and one more width"
+    section = defects.defect_section(path, tmp_path / "out", fmu_path, workers=1)
+    for name in section["files"]:
+        assert (tmp_path / "out" / name).stat().st_size > 1000, name
+    assert {"spalls_light_envelope.png", "spalls_light_series.png", "spalls_light_sweeps.png", "spalls.csv"} <= set(section["files"])
+    assert "BPFO = 34.890 Hz" in section["html"] and "BPFI = 52.645 Hz" in section["html"]
+    rows = np.loadtxt(tmp_path / "out" / "spalls.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (6, 8) and np.all(rows[:, 7] > 0.0), "race, σ, depth, width, three RMS, Q_max per run"
