@@ -116,7 +116,37 @@ impl Bearing {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bearing::BearingParams;
+    use crate::bearing::{BearingParams, Spall};
+
+    /// The FMU takes the forces from `element_forces` when a derivative is asked for
+    /// first, and from `element_force` otherwise: both must give the same bits, or an
+    /// output would depend on the order of the calls.
+    #[test]
+    fn the_forces_are_the_same_bits_with_or_without_derivatives() {
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let mut uniform = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for damping_law in [DampingLaw::Tangent, DampingLaw::Secant] {
+            for depth in [0.0, 5e-6] {
+                let spall_or = Spall { depth, width: 0.3, ..Default::default() };
+                let b =
+                    Bearing::new(BearingParams { damping_law, spall_or, p_irw: 1e-6, n_irw: 7, ..Default::default() });
+                for _ in 0..5000 {
+                    let q = Vector3::new(20e-6 * uniform(), 20e-6 * uniform() + 10e-6, 10e-6 * uniform());
+                    let v = Vector3::new(uniform(), uniform(), uniform()) * 1e-2;
+                    let theta = 10.0 * uniform();
+                    let (cheap, full) = (b.element_force(&q, &v, theta), b.element_forces(&q, &v, theta));
+                    assert_eq!(cheap.restoring_force, full.restoring_force);
+                    assert_eq!(cheap.transmitted_force, full.transmitted_force);
+                    assert_eq!(cheap.damping, full.damping);
+                }
+            }
+        }
+    }
 
     fn central_difference(f: impl Fn(&Vector3<f64>) -> Vector3<f64>, x: &Vector3<f64>, h: f64) -> Matrix3<f64> {
         let mut j = Matrix3::zeros();

@@ -139,14 +139,23 @@ impl ElementInstance {
         self.evaluated.as_mut().expect("just evaluated")
     }
 
-    fn derivatives(&mut self) -> ElementForces {
-        if let Some(d) = self.evaluated().derivatives {
-            return d;
+    /// The forces with their derivatives. When the forces were not evaluated yet, they are
+    /// taken from these: `element_forces` computes them bit for bit as `element_force` does
+    /// (a unit test of bearing::element holds it to that), so no output depends on the
+    /// order of the calls.
+    fn derivatives(&mut self) -> &ElementForces {
+        if self.evaluated.as_ref().is_some_and(|e| e.derivatives.is_some()) {
+            return self.evaluated.as_ref().and_then(|e| e.derivatives.as_ref()).expect("just checked");
         }
         let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
         let d = self.bearing().element_forces(&q, &v, theta);
-        self.evaluated().derivatives = Some(d);
-        d
+        let force = ElementForce {
+            restoring_force: d.restoring_force,
+            transmitted_force: d.transmitted_force,
+            damping: d.damping,
+        };
+        let e = self.evaluated.get_or_insert(Evaluated { force, derivatives: None, summary: None });
+        e.derivatives.insert(d)
     }
 
     fn summary(&mut self) -> ContactSummary {
@@ -244,33 +253,46 @@ impl ElementInstance {
     fn directional_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
         let (dq, dv) = (displacement(seed), velocity(seed));
         let dw = seed[vr::OMEGA_S as usize];
-        let e = self.derivatives();
         match r {
-            vr::FB_X..=vr::FB_Z => (e.restoring_stiffness * dq)[(r - vr::FB_X) as usize],
-            vr::FT_X..=vr::FT_Z => {
-                let k = (r - vr::FT_X) as usize;
-                (e.stiffness * dq)[k] + e.damping[k] * dv[k]
+            vr::FB_X..=vr::FT_Z => {
+                let e = self.derivatives();
+                Self::force_derivative(e, r, &dq, &dv)
             }
             vr::THETA_S => 0.0,
             vr::OMEGA_C => self.bearing().cage_speed(dw),
+            _ => self.difference_derivative(r, seed),
+        }
+    }
+
+    /// ∂F_b or ∂F_t along (dq, dv), exact.
+    fn force_derivative(e: &ElementForces, r: u32, dq: &Vector3<f64>, dv: &Vector3<f64>) -> f64 {
+        match r {
+            vr::FB_X..=vr::FB_Z => (e.restoring_stiffness * dq)[(r - vr::FB_X) as usize],
             _ => {
-                let size = (0..INPUTS).map(|i| seed[i].abs() / INPUT_SCALES[i]).fold(0.0, f64::max);
-                if size == 0.0 {
-                    return 0.0;
-                }
-                let eps = DIFFERENCE_STEP / size;
-                let (u, theta) = (self.inputs, self.shaft_angle());
-                let at = |bearing: &Bearing, sign: f64| {
-                    let mut shifted = u;
-                    for i in 0..INPUTS {
-                        shifted[i] += sign * eps * seed[i];
-                    }
-                    Self::output_at(bearing, &shifted, theta, r)
-                };
-                let bearing = self.bearing();
-                (at(bearing, 1.0) - at(bearing, -1.0)) / (2.0 * eps)
+                let k = (r - vr::FT_X) as usize;
+                (e.stiffness * dq)[k] + e.damping[k] * dv[k]
             }
         }
+    }
+
+    /// A central difference along the seed, for the outputs whose derivative is not
+    /// closed-form (the stiffness and damping outputs, Q_max).
+    fn difference_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
+        let size = (0..INPUTS).map(|i| seed[i].abs() / INPUT_SCALES[i]).fold(0.0, f64::max);
+        if size == 0.0 {
+            return 0.0;
+        }
+        let eps = DIFFERENCE_STEP / size;
+        let (u, theta) = (self.inputs, self.shaft_angle());
+        let at = |bearing: &Bearing, sign: f64| {
+            let mut shifted = u;
+            for i in 0..INPUTS {
+                shifted[i] += sign * eps * seed[i];
+            }
+            Self::output_at(bearing, &shifted, theta, r)
+        };
+        let bearing = self.bearing();
+        (at(bearing, 1.0) - at(bearing, -1.0)) / (2.0 * eps)
     }
 
     fn state(&self) -> ElementState {
@@ -329,7 +351,7 @@ impl Variables for ElementInstance {
         }
         if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
             let d = self.derivatives();
-            return Ok(Self::stiffness_output(&d, r).expect("a stiffness output"));
+            return Ok(Self::stiffness_output(d, r).expect("a stiffness output"));
         }
         Ok(match r {
             vr::THETA_S => self.shaft_angle(),
