@@ -244,6 +244,9 @@ struct JacobianSum<'a> {
     bearing: &'a Bearing,
     /// 1/√ of the smallest deformation whose δ^-1/2 enters ∂K_t/∂q.
     max_inv_root: f64x2,
+    /// Whether the derivatives in θ_s are wanted (the equations of motion's Jacobian) or
+    /// not (the force element's, whose θ_s is no input).
+    with_angle: bool,
     q: Vector3<f64>,
     force: Lanes3,
     tangent: Lanes33,
@@ -637,16 +640,29 @@ impl Bearing {
 
     /// [`Bearing::contact_jacobian`] with the angles already taken.
     pub fn contact_jacobian_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactJacobian {
-        self.contact_jacobian_floored(q, angles, JACOBIAN_MIN_DEFORMATION)
+        self.jacobian_sum(q, angles, JACOBIAN_MIN_DEFORMATION, true)
     }
 
-    /// [`Bearing::contact_jacobian_at`] with the 1/√δ of ∂K_t/∂q capped at δ =
+    /// [`Bearing::contact_jacobian_at`] in q alone, with the 1/√δ of ∂K_t/∂q capped at δ =
     /// `min_deformation` instead of [`JACOBIAN_MIN_DEFORMATION`]: the force element's
-    /// partial derivatives are exact down to δ = [`EXACT_MIN_DEFORMATION`].
+    /// partial derivatives, exact down to δ = [`EXACT_MIN_DEFORMATION`]. The derivatives in
+    /// θ_s are not computed and are left at zero; F_b, K_t and ∂diag(K_t)/∂q are the same
+    /// bits as [`Bearing::contact_jacobian_at`]'s at that floor.
     pub fn contact_jacobian_floored(&self, q: &Vector3<f64>, angles: &Angles, min_deformation: f64) -> ContactJacobian {
+        self.jacobian_sum(q, angles, min_deformation, false)
+    }
+
+    fn jacobian_sum(
+        &self,
+        q: &Vector3<f64>,
+        angles: &Angles,
+        min_deformation: f64,
+        with_angle: bool,
+    ) -> ContactJacobian {
         let mut sum = JacobianSum {
             bearing: self,
             max_inv_root: f64x2::splat(1.0 / min_deformation.sqrt()),
+            with_angle,
             q: *q,
             force: Lanes3::default(),
             tangent: Lanes33::default(),
@@ -709,6 +725,9 @@ impl Bearing {
         out.diagonal_by_displacement[1][0] += two_hd[1] * j01;
         out.diagonal_by_displacement[1][1] += two_hd[1] * j11;
         out.diagonal_by_displacement[2][2] += two_hd[2];
+        if !out.with_angle {
+            return;
+        }
         // θ_s: δr, δz and ψ move; A_ij follows.
         let radial_rate = rate * (q.x * c - q.y * s);
         let delta_r_rate = radial_rate - b.reduction_rate * c0;
