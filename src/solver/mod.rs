@@ -131,19 +131,23 @@ pub struct ProblemCache {
     angles: Cell<[(f64, Angles); 2]>,
 }
 
+/// Two empty contact-function slots: NaN never equals a state.
+fn no_contact_functions() -> [(State, [f64; MAX_BALLS]); 2] {
+    let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
+    [empty, empty]
+}
+
 impl Default for ProblemCache {
     fn default() -> Self {
         // NaN never equals a state or an angle, so the cache starts empty.
-        let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
-        Self { switch: RefCell::new([empty, empty]), angles: Cell::new([(f64::NAN, Angles::default()); 2]) }
+        Self { switch: RefCell::new(no_contact_functions()), angles: Cell::new([(f64::NAN, Angles::default()); 2]) }
     }
 }
 
 impl ProblemCache {
     /// Forgets the contact functions (the angles stay: they depend on θ_s alone).
     fn forget_contact_functions(&self) {
-        let empty = (State::repeat(f64::NAN), [0.0; MAX_BALLS]);
-        *self.switch.borrow_mut() = [empty, empty];
+        *self.switch.borrow_mut() = no_contact_functions();
     }
 }
 
