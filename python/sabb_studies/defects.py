@@ -21,6 +21,7 @@ import numpy as np
 from scipy import signal
 
 from . import analysis
+from .report import regime_tag
 from .simulate import Case, parameters_of, run
 
 DEFECT_STUDIES = Path(__file__).resolve().parent / "defects"
@@ -33,9 +34,8 @@ def fault_frequencies(omega_s: float, p: dict[str, float]) -> dict[str, float]:
     BSF = (D_p/2D_b)·(1 − (D_b/D_p)²)·f_s, with D_p = 2·r_or − D_b, the pitch diameter of
     eq. 1's cage ratio."""
     n_b, f_or, d_b = int(p["N_b"]), p["f_or"], p["D_b"]
-    ratio = (f_or - 1.0) / (2.0 * f_or - 1.0)
     f_s = omega_s / (2.0 * math.pi)
-    f_c = ratio * f_s
+    f_c = analysis.cage_ratio(f_or) * f_s
     d_p = (2.0 * f_or - 1.0) * d_b
     return {
         "f_s": f_s,
@@ -108,10 +108,12 @@ def explain(f: float, ff: dict[str, float], df: float, tolerance_bins: float = 1
 
 def explained_fraction(ff: dict[str, float], low: float, high: float, df: float, tolerance_bins: float = 1.5) -> float:
     """The share of [low, high] Hz that :func:`explain` gives a name to: the chance that a
-    line at a random frequency there would be "explained" (what an explanation is worth)."""
+    line at a random frequency there would be "explained" (what an explanation is worth).
+    A frequency has a name when a candidate line lies within ``tolerance_bins`` bins of it."""
     grid = np.arange(low, high, df / 10.0)
-    named = [explain(float(f), ff, df, tolerance_bins) is not None for f in grid]
-    return float(np.mean(named))
+    lines = np.array([f for _, f in candidates(ff, high + 10.0 * df)])
+    nearest = np.min(np.abs(grid[:, None] - lines[None, :]), axis=1)
+    return float(np.mean(nearest <= tolerance_bins * df))
 
 
 @dataclass
@@ -169,7 +171,7 @@ class DefectStudy:
             omega=self.inputs["omega_s"],
             duration=self.duration,
             output_interval=self.output_interval,
-            outputs=(*analysis_outputs(self.channels), "Q_max"),
+            outputs=(*dict.fromkeys([*self.channels, "a_x", "a_y", "a_z"]), "Q_max"),
             meta=(("sigma", sigma), ("depth", depth), ("width", width), ("race", 0.0 if race == "or" else 1.0)),
         )
 
@@ -185,19 +187,15 @@ class DefectStudy:
         return out
 
 
-def analysis_outputs(channels: list[str]) -> tuple[str, ...]:
-    return tuple(dict.fromkeys([*channels, "a_x", "a_y", "a_z", "delta_y"]))
-
-
 def reduce_defect_run(case: Case, fmu_path: str, transient: float, band: tuple[float, float], channels: list[str],
-                      parameters: dict[str, float], lines_up_to: float) -> dict:
+                      lines_up_to: float) -> dict:
     """Runs a defect case and keeps what the report needs: envelope spectra and their
     lines, the largest Q_max, RMS levels, two shaft revolutions of series at full rate."""
     result = run(case, fmu_path)
     meta = dict(case.meta)
     steady = analysis.window(result, transient)
     dt = case.output_interval
-    ff = fault_frequencies(case.omega, parameters | dict(case.parameters))
+    ff = fault_frequencies(case.omega, parameters_of(fmu_path, dict(case.parameters)))
     spectra, lines = {}, {}
     for ch in channels:
         freq, amp = envelope_spectrum(steady[ch], dt, band)
@@ -228,21 +226,14 @@ def run_defect_study(study: DefectStudy, fmu_path: str, scheduler: str | None = 
     """Every case of ``study``, on Dask like the paper's studies."""
     from .sweep import run_cases
 
-    parameters = parameters_of(fmu_path)
-    cases = study.cases()
-    return run_cases(cases, fmu_path, study.transient, scheduler=scheduler, workers=workers,
-                     reducer=lambda c, f, t: reduce_defect_run(c, f, t, study.band, study.channels, parameters,
-                                                               study.lines_up_to))
+    return run_cases(study.cases(), fmu_path, study.transient, scheduler=scheduler, workers=workers,
+                     reducer=lambda c, f, t: reduce_defect_run(c, f, t, study.band, study.channels, study.lines_up_to))
 
 
 def fault_level(r: dict, channel: str, line: str) -> float:
     """The envelope spectrum's height at fault line ``line`` (within one bin) of a reduced run."""
     f, a = r["spectra"]["freq"], r["spectra"][channel]
     return float(a[np.abs(f - r["ff"][line]) <= r["df"]].max())
-
-
-def _regime(sigma: float) -> str:
-    return "stiff" if sigma >= 1e-3 else "light"
 
 
 def _is_base(r: dict, study: DefectStudy) -> bool:
@@ -294,8 +285,8 @@ def _envelope_figure(study: DefectStudy, base: dict[str, dict], sigma: float, ou
             ax.set_xlabel("frequency (Hz)")
             ax.set_ylabel("envelope amplitude (m/s²)")
             ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
-    return _save(fig, out, f"{study.name}_{_regime(sigma)}_envelope.png",
-                 f"{_regime(sigma)} regime (σ = {sigma:g} s): depth {study.base['depth'] * 1e6:g} µm, "
+    return _save(fig, out, f"{study.name}_{regime_tag(sigma)}_envelope.png",
+                 f"{regime_tag(sigma)} regime (σ = {sigma:g} s): depth {study.base['depth'] * 1e6:g} µm, "
                  f"width {study.base['width']:g} rad, band {study.band[0]:g}–{study.band[1]:g} Hz")
 
 
@@ -316,7 +307,7 @@ def _series_figure(study: DefectStudy, base: dict[str, dict], sigma: float, out:
         axes[1][col].plot(t, s["Q_max"], lw=0.7, color="k")
         axes[1][col].set_ylabel("Q_max (N)")
         axes[1][col].set_xlabel("time in the window (s)")
-    return _save(fig, out, f"{study.name}_{_regime(sigma)}_series.png", f"{_regime(sigma)} regime (σ = {sigma:g} s)")
+    return _save(fig, out, f"{study.name}_{regime_tag(sigma)}_series.png", f"{regime_tag(sigma)} regime (σ = {sigma:g} s)")
 
 
 def _sweeps_figure(study: DefectStudy, runs: list[dict], sigma: float, out: Path) -> str:
@@ -345,12 +336,12 @@ def _sweeps_figure(study: DefectStudy, runs: list[dict], sigma: float, out: Path
     for ax in axes.flat:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    return _save(fig, out, f"{study.name}_{_regime(sigma)}_sweeps.png", f"{_regime(sigma)} regime (σ = {sigma:g} s): sweeps")
+    return _save(fig, out, f"{study.name}_{regime_tag(sigma)}_sweeps.png", f"{regime_tag(sigma)} regime (σ = {sigma:g} s): sweeps")
 
 
 def _lines_table(study: DefectStudy, base: dict[str, dict], sigma: float) -> str:
     """The envelope lines above 10 %: how many, which have no name, the largest with theirs."""
-    rows = [f"<h3>{_regime(sigma)} regime (σ = {sigma:g} s): envelope lines above 10 % of the largest, base case</h3>",
+    rows = [f"<h3>{regime_tag(sigma)} regime (σ = {sigma:g} s): envelope lines above 10 % of the largest, base case</h3>",
             "<table><tr><th>spall</th><th>channel</th><th>lines ≥ 10 %</th><th>without a name</th>"
             "<th>the eight largest (Hz, level, name)</th></tr>"]
     for race in study.races:
