@@ -40,6 +40,17 @@ pub struct ElementForces {
     pub damping: Vector3<f64>,
 }
 
+impl ElementForces {
+    /// The forces alone: the same bits as [`Bearing::element_force`] at the same point.
+    pub fn force(&self) -> ElementForce {
+        ElementForce {
+            restoring_force: self.restoring_force,
+            transmitted_force: self.transmitted_force,
+            damping: self.damping,
+        }
+    }
+}
+
 impl Bearing {
     /// F_b, F_t and C at shaft angle θ_s, as the equations of motion form them
     /// ([`Bearing::evaluate`]).
@@ -139,10 +150,7 @@ mod tests {
                     let q = Vector3::new(20e-6 * uniform(), 20e-6 * uniform() + 10e-6, 10e-6 * uniform());
                     let v = Vector3::new(uniform(), uniform(), uniform()) * 1e-2;
                     let theta = 10.0 * uniform();
-                    let (cheap, full) = (b.element_force(&q, &v, theta), b.element_forces(&q, &v, theta));
-                    assert_eq!(cheap.restoring_force, full.restoring_force);
-                    assert_eq!(cheap.transmitted_force, full.transmitted_force);
-                    assert_eq!(cheap.damping, full.damping);
+                    assert_eq!(b.element_force(&q, &v, theta), b.element_forces(&q, &v, theta).force());
                 }
             }
         }

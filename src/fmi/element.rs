@@ -149,12 +149,7 @@ impl ElementInstance {
         }
         let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
         let d = self.bearing().element_forces(&q, &v, theta);
-        let force = ElementForce {
-            restoring_force: d.restoring_force,
-            transmitted_force: d.transmitted_force,
-            damping: d.damping,
-        };
-        let e = self.evaluated.get_or_insert(Evaluated { force, derivatives: None, summary: None });
+        let e = self.evaluated.get_or_insert(Evaluated { force: d.force(), derivatives: None, summary: None });
         e.derivatives.insert(d)
     }
 
