@@ -12,6 +12,9 @@ command -v taskset >/dev/null && pin=(taskset -c 0)
 # The force element's exchange and Jacobian (sabb_element.fmu), appended.
 cargo bench --bench element --no-run
 "${pin[@]}" cargo bench --quiet --bench element >> BENCHMARKS.md
+# Real-time factor against the communication step, both FMUs, appended.
+cargo bench --bench small_steps --no-run
+"${pin[@]}" cargo bench --quiet --bench small_steps >> BENCHMARKS.md
 # diffsol against this crate's integrators (STYLE.md): its own workspace, so the test
 # suite never builds diffsol; appended to the same file.
 cargo build --release --quiet --manifest-path compare/diffsol/Cargo.toml

@@ -264,12 +264,23 @@ impl Simulation {
                 solver.inputs_jumped();
             }
         }
+        // What the stretches cached holds for their windows, not for the outputs.
+        self.cache.forget_spall_window();
         Ok(())
+    }
+
+    /// The equations of motion at the current time and state with inputs `u`: what the
+    /// outputs are made of, bit for bit [`Bearing::evaluate`]. Its contact sweep is kept
+    /// for the first stage of the next step.
+    pub fn evaluation(&self, u: &Inputs) -> Evaluation {
+        let inputs = InputRamp { t0: self.now.time, value: *u, rate: Inputs::default() };
+        BearingProblem::new(&self.bearing, inputs, &self.cache).evaluation(self.now.time, &self.now.state)
     }
 
     /// The outputs at the current time and inputs.
     pub fn outputs(&self) -> Outputs {
-        outputs_at(&self.bearing, &self.now.state, &self.now.inputs.at(self.now.time))
+        let u = self.now.inputs.at(self.now.time);
+        outputs_from(&self.bearing, &self.now.state, &u, &self.evaluation(&u))
     }
 }
 

@@ -384,3 +384,50 @@ fn acceleration_is_accurate_at_every_cage_phase() {
         }
     }
 }
+
+/// The accuracy of BENCHMARKS.md (f) at the communication steps 1e-3, 1e-4 and 1e-5 s,
+/// where the steps cut short by the master are W-steps: max|x − x_ref|/std(x_ref) over
+/// 0.5–1 s, worst axis, against tolerance 1e-10 on the 1e-5 s grid, within 1e-3 for δ
+/// and 1e-2 for a in both damping regimes. Measured (δ / a): σ = 0.0025 s 2.4e-7 / 1.3e-3
+/// (1e-3 s) to 1.2e-8 / 8.3e-3 (1e-5 s); σ = 2.5e-5 s at most 1.7e-5 / 1.9e-3.
+///
+/// Not 3e-5 s: there, at σ = 0.0025 s, a_x misses by 2.3e-2 at two of 16 667 points
+/// (t = 0.55524 and 0.95388 s), with or without W-steps; at tolerance 1e-8 by 8.4e-4.
+/// BENCHMARKS.md (f) shows it.
+#[test]
+fn accuracy_holds_at_every_communication_step() {
+    const FINEST: f64 = 1e-5;
+    for sigma in [0.0025, 2.5e-5] {
+        let params = BearingParams { sigma, e: 0.02, ..Default::default() };
+        let run = |tolerance: f64, comm: f64| {
+            let mut sim = benchmark_case(&params, tolerance);
+            let n = (1.0 / comm).round() as usize;
+            let mut out = Vec::with_capacity(n);
+            for i in 1..=n {
+                sim.advance_to(i as f64 * comm).unwrap();
+                let o = sim.outputs();
+                out.push([o.displacement, o.acceleration]);
+            }
+            out
+        };
+        let reference = run(1e-10, FINEST);
+        for comm in [1e-3, 1e-4, 1e-5] {
+            let mine = run(sabb::simulation::DEFAULT_TOLERANCE, comm);
+            let stride = (comm / FINEST).round() as usize;
+            let n = mine.len();
+            for (quantity, bound) in [(0, 1e-3), (1, 1e-2)] {
+                for axis in 0..3 {
+                    let (m, r): (Vec<f64>, Vec<f64>) = (n / 2..n)
+                        .map(|k| (mine[k][quantity][axis], reference[(k + 1) * stride - 1][quantity][axis]))
+                        .unzip();
+                    let error = relative_error(&m, &r);
+                    let name = ["δ", "a"][quantity];
+                    assert!(
+                        error <= bound,
+                        "σ = {sigma}, communication step {comm:e}: {name} axis {axis} off by {error:.1e} of its spread"
+                    );
+                }
+            }
+        }
+    }
+}

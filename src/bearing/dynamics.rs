@@ -92,10 +92,29 @@ pub struct Evaluation {
     pub acceleration: Vector3<f64>,
 }
 
+/// What the balls do at one displacement δ and shaft angle θ_s: the part of an
+/// [`Evaluation`] that depends on neither the velocity nor the inputs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactResponse {
+    /// F_b (N).
+    pub restoring_force: Vector3<f64>,
+    /// Diagonal of ∂F_b/∂q (N/m).
+    pub tangent_diagonal: Vector3<f64>,
+    /// c_x, c_y, c_z (N·s/m).
+    pub damping: Vector3<f64>,
+}
+
 impl Evaluation {
     /// Force transmitted to the housing at velocity v, F_b + C·q'.
     pub fn transmitted_force(&self, v: &Vector3<f64>) -> Vector3<f64> {
         self.restoring_force + self.damping.component_mul(v)
+    }
+
+    /// y' = f(t, y) at the state y and inputs u it was evaluated at.
+    #[inline]
+    pub fn state_derivative(&self, y: &State, u: &Inputs) -> State {
+        let a = self.acceleration;
+        State::from_column_slice(&[y[3], y[4], y[5], a.x, a.y, a.z, u.omega_s])
     }
 }
 
@@ -128,17 +147,32 @@ impl Bearing {
     /// [`Bearing::evaluate`] with the angles of θ_s (`self.angles(y[6])`) already taken.
     #[inline]
     pub fn evaluate_at(&self, y: &State, u: &Inputs, angles: &Angles) -> Evaluation {
-        let q = displacement(y);
-        let v = velocity(y);
+        self.evaluate_from(y, u, angles, &self.contact_response_at(&displacement(y), angles))
+    }
+
+    /// The part of the equations of motion that depends on δ and θ_s alone (the sweeps over
+    /// the balls), at the angles of θ_s.
+    #[inline]
+    pub fn contact_response_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactResponse {
         let p = self.params();
-        let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(&q, angles);
+        let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(q, angles);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => diag,
-            DampingLaw::Secant => self.secant_from(&q, angles, &f_b, &diag),
+            DampingLaw::Secant => self.secant_from(q, angles, &f_b, &diag),
         };
-        let damping = p.sigma * stiffness;
-        let acceleration = self.acceleration(&q, angles, &v, u, &f_b, &damping);
-        Evaluation { restoring_force: f_b, tangent_diagonal: diag, damping, acceleration }
+        ContactResponse { restoring_force: f_b, tangent_diagonal: diag, damping: p.sigma * stiffness }
+    }
+
+    /// [`Bearing::evaluate_at`] with the contact response at y's δ and θ_s already computed.
+    #[inline]
+    pub fn evaluate_from(&self, y: &State, u: &Inputs, angles: &Angles, r: &ContactResponse) -> Evaluation {
+        let acceleration = self.acceleration(&displacement(y), angles, &velocity(y), u, &r.restoring_force, &r.damping);
+        Evaluation {
+            restoring_force: r.restoring_force,
+            tangent_diagonal: r.tangent_diagonal,
+            damping: r.damping,
+            acceleration,
+        }
     }
 
     /// M·q'' = external force − F_b − C·q' (eq. 24–25), given F_b and the damping coefficients.
@@ -166,8 +200,7 @@ impl Bearing {
     /// [`Bearing::state_derivative`] with the angles of θ_s already taken.
     #[inline]
     pub fn state_derivative_at(&self, y: &State, u: &Inputs, angles: &Angles) -> State {
-        let a = self.evaluate_at(y, u, angles).acceleration;
-        State::from_column_slice(&[y[3], y[4], y[5], a.x, a.y, a.z, u.omega_s])
+        self.evaluate_at(y, u, angles).state_derivative(y, u)
     }
 
     /// f, ∂f/∂y and ∂f/∂t at (t, y) for inputs ramping as `ramp`.

@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 
-use crate::bearing::dynamics::{displacement, shaft_angle, velocity};
+use crate::bearing::dynamics::{shaft_angle, velocity};
 use crate::bearing::{Evaluation, Inputs, State};
 use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, DEFAULT_TOLERANCE};
 
@@ -149,7 +149,7 @@ impl Instance {
             self.ensure_simulation()?;
         }
         let sim = self.output_simulation()?;
-        let e = sim.bearing().evaluate(sim.state(), &self.inputs);
+        let e = sim.evaluation(&self.inputs);
         self.evaluation = Some(e);
         Ok(e)
     }
@@ -166,18 +166,26 @@ impl Instance {
     }
 
     /// The outputs that need only the state and the evaluated equations of motion;
-    /// `None` for the others.
+    /// `None` for the others. The state's own components (δ, v, θ_s) need no evaluation.
     fn evaluated_output(&mut self, vr: u32) -> Result<Option<f64>, Refusal> {
+        if let vr::DELTA_X..=vr::DELTA_Z | vr::V_X..=vr::V_Z | vr::THETA_S = vr {
+            if self.stale && self.core.phase != Phase::Instantiated {
+                self.ensure_simulation()?;
+            }
+            let y = self.output_simulation()?.state();
+            return Ok(Some(match vr {
+                vr::DELTA_X..=vr::DELTA_Z => y[(vr - vr::DELTA_X) as usize],
+                vr::V_X..=vr::V_Z => y[3 + (vr - vr::V_X) as usize],
+                _ => shaft_angle(y),
+            }));
+        }
         // Which quantity (from the evaluation e and the state y) and the first value
         // reference of its components.
         let (quantity, first): (fn(&Evaluation, &State) -> Vector3<f64>, u32) = match vr {
-            vr::DELTA_X..=vr::DELTA_Z => (|_, y| displacement(y), vr::DELTA_X),
-            vr::V_X..=vr::V_Z => (|_, y| velocity(y), vr::V_X),
             vr::A_X..=vr::A_Z => (|e, _| e.acceleration, vr::A_X),
             vr::FB_X..=vr::FB_Z => (|e, _| e.restoring_force, vr::FB_X),
             vr::KT_X..=vr::KT_Z => (|e, _| e.tangent_diagonal, vr::KT_X),
             vr::FT_X..=vr::FT_Z => (|e, y| e.transmitted_force(&velocity(y)), vr::FT_X),
-            vr::THETA_S => (|_, y| Vector3::repeat(shaft_angle(y)), vr::THETA_S),
             _ => return Ok(None),
         };
         let e = self.current_evaluation()?;
@@ -486,7 +494,7 @@ impl FmuInstance for Instance {
                     // acceleration are (one contact evaluation, kept for the outputs);
                     // the rest is computed when a master asks for it.
                     let after = sim.inputs().value;
-                    let e = sim.bearing().evaluate(sim.state(), &after);
+                    let e = sim.evaluation(&after);
                     let finite = sim.state().iter().all(|x| x.is_finite())
                         && [e.restoring_force, e.acceleration, e.tangent_diagonal]
                             .iter()

@@ -4,9 +4,10 @@
 
 use std::any::Any;
 
+use crate::bearing::dynamics::Jacobian;
 use crate::bearing::{BearingParams, InputRamp, Inputs, State};
 use crate::simulation::{Snapshot, SolverSettings, DEFAULT_TOLERANCE};
-use crate::solver::{Bdf, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
+use crate::solver::{Bdf, KeptLinearization, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
 
 use super::core::{Phase, Snapshot as SavedSnapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
@@ -130,6 +131,18 @@ impl FmuState {
                         e.f64(r.next_step);
                         e.f64(r.accepted_step);
                         e.f64(r.accepted_error);
+                        match &r.kept {
+                            None => e.u8(0),
+                            Some(kept) => {
+                                e.u8(1);
+                                for column in kept.dfdy.column_iter() {
+                                    e.state(&column.into_owned());
+                                }
+                                e.state(&kept.dfdt);
+                            }
+                        }
+                        e.u64(r.w_wait as u64);
+                        e.u64(r.w_backoff as u64);
                     }
                     Solver::Rk4(r) => {
                         e.u8(1);
@@ -195,6 +208,20 @@ impl FmuState {
                         next_step: d.f64()?,
                         accepted_step: d.f64()?,
                         accepted_error: d.f64()?,
+                        kept: match d.u8()? {
+                            0 => None,
+                            1 => {
+                                let mut dfdy = Jacobian::zeros();
+                                for m in 0..dfdy.ncols() {
+                                    dfdy.set_column(m, &d.state()?);
+                                }
+                                Some(KeptLinearization { dfdy, dfdt: d.state()? })
+                            }
+                            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+                        },
+                        w_wait: u32::try_from(d.u64()?).map_err(|_| "the serialized W-step count is out of range")?,
+                        w_backoff: u32::try_from(d.u64()?)
+                            .map_err(|_| "the serialized W-step count is out of range")?,
                     }),
                     1 => Solver::Rk4(Rk4 { step: d.f64()? }),
                     2 => {

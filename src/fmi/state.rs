@@ -24,7 +24,7 @@ const MAGIC: &[u8; 8] = b"SABBFMU2";
 /// Bump when the payload layout changes. (The bearing parameters' part follows each
 /// FMU's variable table, so a new parameter needs no bump: a blob of the old table
 /// comes with the old GUID and is refused by that.)
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 
 /// The bearing parameters among the parameters of `table`, in its order: the part of
 /// both FMUs' states that holds them, so that a parameter added to the table is saved

@@ -10,14 +10,16 @@ mod rosenbrock;
 pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
 pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
-pub use rosenbrock::Rosenbrock;
+pub use rosenbrock::{KeptLinearization, Rosenbrock};
 
 use std::cell::{Cell, RefCell};
 use std::fmt;
 
 use crate::bearing::contact::Angles;
-use crate::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
-use crate::bearing::{Bearing, InputRamp};
+use nalgebra::Vector3;
+
+use crate::bearing::dynamics::{displacement, shaft_angle, ContactResponse, Linearization, State};
+use crate::bearing::{Bearing, Evaluation, InputRamp};
 
 /// y' = f(t, y) with its linearization.
 pub trait OdeProblem {
@@ -129,6 +131,9 @@ pub struct ProblemCache {
     /// The angles of the last two shaft angles asked about: the stages at t + h, the
     /// end state's contact test and the next step's linearization share one θ_s.
     angles: Cell<[(f64, Angles); 2]>,
+    /// The contact response at the last (δ, θ_s) evaluated: the end of a communication
+    /// step, evaluated for its outputs, is the first stage of the next step.
+    response: Cell<(Vector3<f64>, f64, ContactResponse)>,
 }
 
 /// Two empty contact-function slots: NaN never equals a state.
@@ -140,14 +145,26 @@ fn no_contact_functions() -> [(State, [f64; MAX_BALLS]); 2] {
 impl Default for ProblemCache {
     fn default() -> Self {
         // NaN never equals a state or an angle, so the cache starts empty.
-        Self { switch: RefCell::new(no_contact_functions()), angles: Cell::new([(f64::NAN, Angles::default()); 2]) }
+        Self {
+            switch: RefCell::new(no_contact_functions()),
+            angles: Cell::new([(f64::NAN, Angles::default()); 2]),
+            response: Cell::new(no_response()),
+        }
     }
 }
 
+/// An empty contact-response slot: NaN never equals an angle.
+fn no_response() -> (Vector3<f64>, f64, ContactResponse) {
+    let zero = Vector3::zeros();
+    (zero, f64::NAN, ContactResponse { restoring_force: zero, tangent_diagonal: zero, damping: zero })
+}
+
 impl ProblemCache {
-    /// Forgets the contact functions (the angles stay: they depend on θ_s alone).
-    fn forget_contact_functions(&self) {
+    /// Forgets what depends on a spall window: the contact functions and the contact
+    /// response (the angles stay: they depend on θ_s alone).
+    pub(crate) fn forget_spall_window(&self) {
         *self.switch.borrow_mut() = no_contact_functions();
+        self.response.set(no_response());
     }
 }
 
@@ -167,7 +184,7 @@ impl<'a> BearingProblem<'a> {
     /// stretch of time between two edges of a spall's window. The contact functions the
     /// cache holds were taken with other balls over the spall, and are forgotten.
     pub fn with_spall_window(mut self, window: Angles) -> Self {
-        self.cache.forget_contact_functions();
+        self.cache.forget_spall_window();
         self.spall_window = Some(window);
         self
     }
@@ -195,10 +212,28 @@ impl<'a> BearingProblem<'a> {
     }
 }
 
+impl BearingProblem<'_> {
+    /// The equations of motion at (t, y), bit for bit [`Bearing::evaluate`] with the
+    /// inputs at t (and the spall window, if any).
+    pub fn evaluation(&self, t: f64, y: &State) -> Evaluation {
+        let (q, theta) = (displacement(y), shaft_angle(y));
+        let angles = self.angles(theta);
+        let (key_q, key_theta, cached) = self.cache.response.get();
+        let response = if key_q == q && key_theta == theta {
+            cached
+        } else {
+            let r = self.bearing.contact_response_at(&q, &angles);
+            self.cache.response.set((q, theta, r));
+            r
+        };
+        self.bearing.evaluate_from(y, &self.inputs.at(t), &angles, &response)
+    }
+}
+
 impl OdeProblem for BearingProblem<'_> {
     #[inline]
     fn rhs(&self, t: f64, y: &State) -> State {
-        self.bearing.state_derivative_at(y, &self.inputs.at(t), &self.angles(shaft_angle(y)))
+        self.evaluation(t, y).state_derivative(y, &self.inputs.at(t))
     }
 
     fn linearize(&self, t: f64, y: &State) -> Linearization {

@@ -31,7 +31,7 @@
 //! standard deviation).
 
 use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, SwitchLanding, MAX_STEPS_PER_CALL, MIN_STEP};
-use crate::bearing::dynamics::{Linearization, State, N_STATES};
+use crate::bearing::dynamics::{Jacobian, Linearization, State, N_STATES};
 
 /// The coefficients of an s-stage Rosenbrock method in transformed form.
 pub struct Tableau<const S: usize> {
@@ -127,6 +127,120 @@ pub const RODAS4: Tableau<6> = rodas_type(
     [0.25, -0.1043, 0.1035, -0.3620000000000023e-01],
 );
 
+/// A Rosenbrock-W method as published, in untransformed form:
+///   (I − h·γ·J)·k_i = h·f(t + α_i·h, y + Σ_j α_ij·k_j) + h·J·Σ_{j<i} γ_ij·k_j + h²·γ_i·∂f/∂t,
+///   y_new = y + Σ b_i·k_i, embedded ŷ = y + Σ b̂_i·k_i,
+/// with α_i = Σ_j α_ij and γ_i = γ + Σ_j γ_ij.
+pub struct WMethod<const S: usize> {
+    pub gamma: f64,
+    /// α_ij and γ_ij, strictly lower triangular.
+    pub alpha: [[f64; S]; S],
+    pub gamma_ij: [[f64; S]; S],
+    pub b: [f64; S],
+    pub b_hat: [f64; S],
+}
+
+/// A W-method in the transformed form [`Rosenbrock::attempt`] steps with, and the
+/// weights of its error estimate y_new − ŷ = Σ error_i·k_i.
+pub struct Transformed<const S: usize> {
+    pub tableau: Tableau<S>,
+    pub error: [f64; S],
+}
+
+impl<const S: usize> WMethod<S> {
+    /// Hairer & Wanner's transformation (Solving ODEs II, §IV.7): with Γ = (γ_ij) + γ·I
+    /// and G = Γ⁻¹, a = (α_ij)·G, c = I/γ − G, m = b·G, error = (b − b̂)·G.
+    pub const fn transformed(&self) -> Transformed<S> {
+        // G by forward substitution: Γ is lower triangular with γ on its diagonal.
+        let mut g = [[0.0; S]; S];
+        let mut i = 0;
+        while i < S {
+            g[i][i] = 1.0 / self.gamma;
+            let mut j = 0;
+            while j < i {
+                let mut sum = 0.0;
+                let mut k = j;
+                while k < i {
+                    sum += self.gamma_ij[i][k] * g[k][j];
+                    k += 1;
+                }
+                g[i][j] = -sum / self.gamma;
+                j += 1;
+            }
+            i += 1;
+        }
+        let mut t = Tableau {
+            gamma: self.gamma,
+            alpha: [0.0; S],
+            gamma_i: [0.0; S],
+            a: [[0.0; S]; S],
+            c: [[0.0; S]; S],
+            m: [0.0; S],
+        };
+        let mut error = [0.0; S];
+        let mut i = 0;
+        while i < S {
+            t.gamma_i[i] = self.gamma;
+            let mut j = 0;
+            while j < S {
+                t.alpha[i] += self.alpha[i][j];
+                t.gamma_i[i] += self.gamma_ij[i][j];
+                let mut k = 0;
+                while k < S {
+                    t.a[i][j] += self.alpha[i][k] * g[k][j];
+                    k += 1;
+                }
+                t.c[i][j] = if i == j { 1.0 / self.gamma } else { 0.0 } - g[i][j];
+                t.m[i] += self.b[j] * g[j][i];
+                error[i] += (self.b[j] - self.b_hat[j]) * g[j][i];
+                j += 1;
+            }
+            i += 1;
+        }
+        Transformed { tableau: t, error }
+    }
+}
+
+/// ROS34PW2: J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3 for partial
+/// differential algebraic equations of index 1", BIT 45 (2005) 761–787. Four stages,
+/// order 3 (embedded 2) for any matrix in place of J, stiffly accurate, L-stable.
+///
+/// Why a W-method beside RODAS4P: at a communication step shorter than the step the
+/// controller wants, the step is bounded by the master, not by accuracy. There a W-step
+/// reuses the linearization of the last RODAS4P step (a W-method keeps its order with
+/// any Jacobian), and its first stage is the contact sweep that evaluated the outputs of
+/// the last communication point: three new sweeps instead of five and a Jacobian. It is
+/// accepted only within the same tolerance; otherwise the RODAS4P step is taken.
+pub const ROS34PW2: Transformed<4> = WMethod {
+    gamma: 4.3586652150845900e-1,
+    alpha: [
+        [0.0, 0.0, 0.0, 0.0],
+        [8.7173304301691801e-1, 0.0, 0.0, 0.0],
+        [8.4457060015369423e-1, -1.1299064236484185e-1, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ],
+    gamma_ij: [
+        [0.0, 0.0, 0.0, 0.0],
+        [-8.7173304301691801e-1, 0.0, 0.0, 0.0],
+        [-9.0338057013044082e-1, 5.4180672388095326e-2, 0.0, 0.0],
+        [2.4212380706095346e-1, -1.2232505839045147, 5.4526025533510214e-1, 0.0],
+    ],
+    b: [2.4212380706095346e-1, -1.2232505839045147, 1.5452602553351020, 4.3586652150845900e-1],
+    b_hat: [3.7810903145819369e-1, -9.6042292212423178e-2, 0.5, 2.1793326075422950e-1],
+}
+.transformed();
+
+/// The error norm a W-step must stay within, as a fraction of the tolerance. Its own
+/// estimate is of order 2 and the acceleration output, a small residual of large forces
+/// in the stiff regime, sees more of its error than the estimate does: with 1 (the same
+/// bar as RODAS4P's), the acceleration on the 1e-4 s grid erred by 1.7e-2 of its spread
+/// at σ = 0.0025 s; with 0.1 and 0.3, by 3.5e-3 and 4.7e-3, as without W-steps
+/// (BENCHMARKS.md (f)).
+const W_STEP_MAX_ERROR: f64 = 0.2;
+
+/// The most W-step chances passed up after a run of rejected ones.
+const MAX_W_BACKOFF: u32 = 64;
+
 const SAFETY: f64 = 0.9;
 
 /// How much larger than its embedded estimate the error of a step holding the start of a
@@ -161,6 +275,18 @@ pub struct Rosenbrock {
     /// 0 before the first one.
     pub accepted_step: f64,
     pub accepted_error: f64,
+    /// ∂f/∂y and ∂f/∂t of the last RODAS4P step, for the W-steps; `None` before the first.
+    pub kept: Option<KeptLinearization>,
+    /// W-step chances still to pass up, and how many to pass up after the next rejection.
+    pub w_wait: u32,
+    pub w_backoff: u32,
+}
+
+/// The part of a linearization a W-step reuses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KeptLinearization {
+    pub dfdy: Jacobian,
+    pub dfdt: State,
 }
 
 impl Rosenbrock {
@@ -173,6 +299,9 @@ impl Rosenbrock {
             next_step: 0.0,
             accepted_step: 0.0,
             accepted_error: 0.0,
+            kept: None,
+            w_wait: 0,
+            w_backoff: 0,
         }
     }
 
@@ -196,7 +325,7 @@ impl Rosenbrock {
         h: f64,
         lin: &Linearization,
         stats: &mut Stats,
-    ) -> Option<(State, State)> {
+    ) -> Option<(State, [State; S])> {
         let w = ShiftedJacobian::new(1.0 / (h * tableau.gamma), &lin.dfdy, problem.jacobian_shape());
         let mut k = [State::zeros(); S];
         let inv_h = 1.0 / h;
@@ -221,7 +350,30 @@ impl Rosenbrock {
         for i in 0..S {
             y_new += tableau.m[i] * k[i];
         }
-        Some((y_new, k[S - 1]))
+        Some((y_new, k))
+    }
+
+    /// A W-step (see [`ROS34PW2`]) of size h from (t, y) with the kept linearization:
+    /// the new state if the step is finite, within the tolerance and free of switches,
+    /// `None` (counted as rejected) if not.
+    fn w_step<P: OdeProblem>(&self, problem: &P, t: f64, y: &State, h: f64, stats: &mut Stats) -> Option<State> {
+        let kept = self.kept.as_ref()?;
+        stats.rhs_evaluations += 1;
+        let lin = Linearization { f: problem.rhs(t, y), dfdy: kept.dfdy, dfdt: kept.dfdt };
+        let accepted = Self::attempt(&ROS34PW2.tableau, problem, t, y, h, &lin, stats).filter(|(y_new, k)| {
+            let mut err = State::zeros();
+            for (e, k) in ROS34PW2.error.iter().zip(k) {
+                err += *e * k;
+            }
+            let norm = self.error_norm(y, y_new, &err);
+            norm <= W_STEP_MAX_ERROR
+                && y_new.iter().all(|v| v.is_finite())
+                && problem.first_switch(t, y, t + h, y_new).is_none()
+        });
+        if accepted.is_none() {
+            stats.rejected_steps += 1;
+        }
+        accepted.map(|(y_new, _)| y_new)
     }
 }
 
@@ -258,6 +410,24 @@ impl Integrator for Rosenbrock {
                 return Err(SolverError::TooManySteps { t: *t, steps });
             }
             steps += 1;
+            // A step cut short by t_end, not by the controller: try the cheaper W-step first.
+            // Each rejection doubles the chances passed up before the next try (up to
+            // MAX_W_BACKOFF), so that where W-steps fail they cost little.
+            if h == remaining && !retrying && linearization.is_none() && self.kept.is_some() {
+                if self.w_wait > 0 {
+                    self.w_wait -= 1;
+                } else if let Some(y_new) = self.w_step(problem, *t, y, h, stats) {
+                    self.w_backoff = 0;
+                    *y = y_new;
+                    *t = t_end;
+                    stats.accepted_steps += 1;
+                    problem.step_accepted(*t, y);
+                    continue;
+                } else {
+                    self.w_backoff = (2 * self.w_backoff).clamp(1, MAX_W_BACKOFF);
+                    self.w_wait = self.w_backoff;
+                }
+            }
             // One linearization per step, kept for the retries of a rejected one; it
             // includes f(t, y), counted as a right-hand-side evaluation.
             let lin = linearization.get_or_insert_with(|| {
@@ -265,8 +435,9 @@ impl Integrator for Rosenbrock {
                 stats.rhs_evaluations += 1;
                 problem.linearize(*t, y)
             });
+            self.kept = Some(KeptLinearization { dfdy: lin.dfdy, dfdt: lin.dfdt });
             let outcome = Self::attempt(&RODAS4P, problem, *t, y, h, lin, stats)
-                .map(|(y_new, err)| (y_new, self.error_norm(y, &y_new, &err)));
+                .map(|(y_new, k)| (y_new, self.error_norm(y, &y_new, &k[5])));
             let (y_new, norm) = match outcome {
                 Some((y_new, norm)) if norm.is_finite() && y_new.iter().all(|v| v.is_finite()) => (y_new, norm),
                 // A singular matrix or a state that is not finite: try a much shorter step.
@@ -380,6 +551,129 @@ mod tests {
         for p in [observed_order(e1, e2), observed_order(e2, e3)] {
             assert!((3.6..4.6).contains(&p), "order {p} ({e1:e}, {e2:e}, {e3:e})");
         }
+    }
+
+    /// A problem whose linearization reports ∂f/∂y scaled by `scale`: the inexact
+    /// Jacobian a W-step steps with.
+    struct WrongJacobian<'a, P> {
+        problem: &'a P,
+        scale: f64,
+    }
+
+    impl<P: OdeProblem> OdeProblem for WrongJacobian<'_, P> {
+        fn rhs(&self, t: f64, y: &State) -> State {
+            self.problem.rhs(t, y)
+        }
+        fn linearize(&self, t: f64, y: &State) -> Linearization {
+            let lin = self.problem.linearize(t, y);
+            Linearization { dfdy: lin.dfdy * self.scale, ..lin }
+        }
+    }
+
+    #[test]
+    fn ros34pw2_has_order_three_with_the_exact_jacobian_and_with_a_wrong_one() {
+        // Measured orders: 3.17 and 3.13 with the exact Jacobian, 3.15 and 3.10 with 0.7 of it.
+        let o = Oscillator { omega: 20.0, zeta: 0.1, stiff_rate: 5.0 };
+        let mut y0 = State::zeros();
+        y0[0] = 1.0;
+        let exact = exact_position(&o, 0.4);
+        for scale in [1.0, 0.7] {
+            let p = WrongJacobian { problem: &o, scale };
+            let e: Vec<f64> =
+                [0.02, 0.01, 0.005].iter().map(|&h| fixed_step_error(&ROS34PW2.tableau, &p, y0, h, exact)).collect();
+            for order in [observed_order(e[0], e[1]), observed_order(e[1], e[2])] {
+                println!("scale {scale}: order {order:.2}");
+                assert!((2.7..3.5).contains(&order), "scale {scale}: order {order} ({e:?})");
+            }
+        }
+    }
+
+    #[test]
+    fn the_transformation_keeps_the_published_method() {
+        // The transformed stages reproduce the published y_new = y + Σ b_i·k_i and the
+        // embedded one on y' = λy, where each stage is a number: with z = hλ,
+        // (1 − γz)·k_i = z·(1 + Σ α_ij k_j) + z·Σ γ_ij k_j.
+        let w = WMethod {
+            gamma: 4.3586652150845900e-1,
+            alpha: [
+                [0.0, 0.0, 0.0, 0.0],
+                [8.7173304301691801e-1, 0.0, 0.0, 0.0],
+                [8.4457060015369423e-1, -1.1299064236484185e-1, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+            ],
+            gamma_ij: [
+                [0.0, 0.0, 0.0, 0.0],
+                [-8.7173304301691801e-1, 0.0, 0.0, 0.0],
+                [-9.0338057013044082e-1, 5.4180672388095326e-2, 0.0, 0.0],
+                [2.4212380706095346e-1, -1.2232505839045147, 5.4526025533510214e-1, 0.0],
+            ],
+            b: [2.4212380706095346e-1, -1.2232505839045147, 1.5452602553351020, 4.3586652150845900e-1],
+            b_hat: [3.7810903145819369e-1, -9.6042292212423178e-2, 0.5, 2.1793326075422950e-1],
+        };
+        for z in [-0.3, -7.0, 0.2] {
+            let mut k = [0.0; 4];
+            for i in 0..4 {
+                let (mut a, mut g) = (1.0, 0.0);
+                for j in 0..i {
+                    a += w.alpha[i][j] * k[j];
+                    g += w.gamma_ij[i][j] * k[j];
+                }
+                k[i] = z * (a + g) / (1.0 - w.gamma * z);
+            }
+            let published: f64 = 1.0 + (0..4).map(|i| w.b[i] * k[i]).sum::<f64>();
+            let published_error: f64 = (0..4).map(|i| (w.b[i] - w.b_hat[i]) * k[i]).sum();
+            // The transformed form of the same step, y = 1, h = 1, λ = z.
+            let t = &ROS34PW2;
+            let mut u = [0.0; 4];
+            for i in 0..4 {
+                let (mut a, mut c) = (1.0, 0.0);
+                for j in 0..i {
+                    a += t.tableau.a[i][j] * u[j];
+                    c += t.tableau.c[i][j] * u[j];
+                }
+                u[i] = (z * a + c) / (1.0 / t.tableau.gamma - z);
+            }
+            let transformed: f64 = 1.0 + (0..4).map(|i| t.tableau.m[i] * u[i]).sum::<f64>();
+            let transformed_error: f64 = (0..4).map(|i| t.error[i] * u[i]).sum();
+            assert!((published - transformed).abs() < 1e-14, "z = {z}: {published} vs {transformed}");
+            assert!((published_error - transformed_error).abs() < 1e-14, "z = {z}");
+        }
+        // Stiffly accurate and L-stable: R(z) → 0 as z → −∞.
+        assert!(t_limit(&ROS34PW2).abs() < 1e-9);
+    }
+
+    /// The stability function of a transformed method far out on the negative axis.
+    fn t_limit(t: &Transformed<4>) -> f64 {
+        let z = -1e12;
+        let mut u = [0.0; 4];
+        for i in 0..4 {
+            let (mut a, mut c) = (1.0, 0.0);
+            for j in 0..i {
+                a += t.tableau.a[i][j] * u[j];
+                c += t.tableau.c[i][j] * u[j];
+            }
+            u[i] = (z * a + c) / (1.0 / t.tableau.gamma - z);
+        }
+        1.0 + (0..4).map(|i| t.tableau.m[i] * u[i]).sum::<f64>()
+    }
+
+    #[test]
+    fn communication_steps_shorter_than_the_controllers_are_w_steps() {
+        // The stiff oscillator at communication steps of 1e-5 s, far below the step the
+        // tolerance allows: nearly every step is a W-step (no new Jacobian), and the
+        // result stays accurate. Measured: 90 Jacobians for 10 038 steps, error 1.1e-9.
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e5 };
+        let mut y = State::zeros();
+        y[0] = 1.0;
+        let (mut t, mut stats) = (0.0, Stats::default());
+        let mut s = Rosenbrock::new(1e-7, State::repeat(1.0));
+        for n in 1..=10_000 {
+            s.integrate(&o, &mut t, &mut y, n as f64 * 1e-5, &mut stats).unwrap();
+        }
+        let error = (y[0] - exact_position(&o, 0.1)).abs();
+        println!("error {error:.1e}, {stats:?}");
+        assert!(stats.jacobian_evaluations * 20 < stats.accepted_steps, "{stats:?}");
+        assert!(error < 1e-6, "error {error:e}, {stats:?}");
     }
 
     /// y0' = λ·(y0 − sin t) + cos t, with t carried in y6: solution sin t from

@@ -1,0 +1,162 @@
+//! Real-time factor against the communication step, through the C ABI of both FMUs, as a
+//! coupled master drives them: every communication step sets the inputs, calls
+//! fmi2DoStep and reads the outputs a rotor model needs. Prints a Markdown section;
+//! scripts/bench.sh appends it to BENCHMARKS.md.
+//!
+//!     cargo bench --bench small_steps
+
+#[path = "../tests/abi/mod.rs"]
+mod abi;
+#[path = "../tests/common/accuracy.rs"]
+mod accuracy;
+
+use std::time::Instant;
+
+use abi::{Fmu, OK};
+
+const OMEGA: f64 = 50.0;
+const FORCE: [f64; 3] = [0.0, 2000.0, 40.0];
+const DURATION: f64 = 1.0;
+/// The communication steps of the table (s).
+const STEPS: [f64; 5] = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5];
+/// The reference's grid: every step of the table is a whole multiple of it.
+const FINEST: f64 = 1e-5;
+
+/// An instance of sabb.fmu at damping `sigma` and tolerance `tolerance`, initialized at the
+/// static equilibrium for [`FORCE`] with the shaft at rest; tolerance 0 leaves the default.
+fn sabb(sigma: f64, tolerance: f64) -> Fmu {
+    let fmu = Fmu::new("small steps");
+    let set = [("sigma", sigma), ("e", 0.02), ("F_x", FORCE[0]), ("F_y", FORCE[1]), ("F_z", FORCE[2])];
+    assert_eq!(fmu.set(&set), OK);
+    unsafe { assert_eq!((fmu.api.fmi2SetupExperiment)(fmu.c, (tolerance > 0.0) as i32, tolerance, 0.0, 0, 0.0), OK) };
+    assert_eq!(fmu.enter(), OK);
+    assert_eq!(fmu.exit(), OK);
+    fmu
+}
+
+/// 1 s of the coupled loop at communication step `comm`: each step sets F and ω_s, calls
+/// fmi2DoStep and reads `outputs`. Returns the wall time and the samples read.
+fn coupled(fmu: &Fmu, comm: f64, outputs: &[&str]) -> (f64, Vec<Vec<f64>>) {
+    let inputs: Vec<u32> = ["F_x", "F_y", "F_z", "omega_s"].iter().map(|n| abi::vr(n)).collect();
+    let u = [FORCE[0], FORCE[1], FORCE[2], OMEGA];
+    let vrs: Vec<u32> = outputs.iter().map(|n| abi::vr(n)).collect();
+    let n = (DURATION / comm).round() as usize;
+    let mut samples = vec![vec![0.0; vrs.len()]; n];
+    let start = Instant::now();
+    for (k, out) in samples.iter_mut().enumerate() {
+        unsafe {
+            (fmu.api.fmi2SetReal)(fmu.c, inputs.as_ptr(), inputs.len(), u.as_ptr());
+            assert_eq!((fmu.api.fmi2DoStep)(fmu.c, k as f64 * comm, comm, 1), OK, "{}", fmu.last_message());
+            (fmu.api.fmi2GetReal)(fmu.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr());
+        }
+    }
+    (start.elapsed().as_secs_f64(), samples)
+}
+
+const ACCURACY: [&str; 6] = ["delta_x", "delta_y", "delta_z", "a_x", "a_y", "a_z"];
+
+/// Worst over the axes of max|x − x_ref| / std(x_ref) over 0.5–1 s, for δ and for a;
+/// `stride` maps the run's samples onto the reference's grid.
+fn errors(run: &[Vec<f64>], reference: &[Vec<f64>], stride: usize) -> (f64, f64) {
+    let n = run.len();
+    let axis = |c: usize| {
+        let (x, r): (Vec<f64>, Vec<f64>) = (n / 2..n).map(|k| (run[k][c], reference[(k + 1) * stride - 1][c])).unzip();
+        accuracy::relative_error(&x, &r)
+    };
+    ((0..3).map(axis).fold(0.0, f64::max), (3..6).map(axis).fold(0.0, f64::max))
+}
+
+/// The best of 3 wall times of the coupled loop reading δ and v, at the default tolerance.
+fn wall(sigma: f64, comm: f64) -> f64 {
+    (0..3)
+        .map(|_| coupled(&sabb(sigma, 0.0), comm, &["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z"]).0)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// One exchange of sabb_element.fmu per communication step for 1 s, best of 3: SetReal of
+/// its 7 inputs (the journal in contact), fmi2DoStep, GetReal of Ft.
+fn element_wall(sigma: f64, comm: f64) -> f64 {
+    let f = Fmu::element("small steps");
+    assert_eq!(f.set(&[("sigma", sigma)]), OK);
+    f.initialize();
+    let m = f.model;
+    let inputs: Vec<u32> =
+        ["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z", "omega_s"].iter().map(|n| m.vr(n)).collect();
+    let forces: Vec<u32> = ["Ft_x", "Ft_y", "Ft_z"].iter().map(|n| m.vr(n)).collect();
+    let n = (DURATION / comm).round() as usize;
+    let mut out = [0.0; 3];
+    (0..3)
+        .map(|_| {
+            let start = Instant::now();
+            for k in 0..n {
+                let u = [1e-6, 17e-6 + 1e-12 * (k % 1000) as f64, 3e-6, 1e-3, -1e-3, 2e-4, OMEGA];
+                unsafe {
+                    (f.api.fmi2SetReal)(f.c, inputs.as_ptr(), 7, u.as_ptr());
+                    (f.api.fmi2DoStep)(f.c, k as f64 * comm, comm, 1);
+                    (f.api.fmi2GetReal)(f.c, forces.as_ptr(), 3, out.as_mut_ptr());
+                }
+            }
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// ns per pair of fmi2SetReal(`set`) and fmi2GetReal(`get`) after a doStep, best of 5
+/// batches of 100 000; the set value alternates, so the outputs are recomputed each time.
+fn exchange_ns(set: &[&str], get: &[&str]) -> f64 {
+    let fmu = sabb(0.0025, 0.0);
+    unsafe { assert_eq!((fmu.api.fmi2DoStep)(fmu.c, 0.0, 1e-5, 1), OK) };
+    let set: Vec<u32> = set.iter().map(|n| abi::vr(n)).collect();
+    let get: Vec<u32> = get.iter().map(|n| abi::vr(n)).collect();
+    let mut u = vec![0.0; set.len()];
+    let mut out = vec![0.0; get.len()];
+    let batch = 100_000;
+    (0..5)
+        .map(|_| {
+            let start = Instant::now();
+            for k in 0..batch {
+                u[0] = (k % 2) as f64;
+                unsafe {
+                    (fmu.api.fmi2SetReal)(fmu.c, set.as_ptr(), set.len(), u.as_ptr());
+                    (fmu.api.fmi2GetReal)(fmu.c, get.as_ptr(), get.len(), out.as_mut_ptr());
+                }
+            }
+            start.elapsed().as_secs_f64() * 1e9 / batch as f64
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    println!("\n## (f) Real-time factor against the communication step, both FMUs\n");
+    println!("`cargo bench --bench small_steps`. 1 s of F = ({}, {}, {}) N, ω_s = {OMEGA} rad/s from t = 0 (start at the static equilibrium), e = 20 mm, N_b = 11, default integrator and tolerance. Each communication step of sabb.fmu sets F and ω_s, calls fmi2DoStep and reads δ and v; wall time best of 3. Errors: max|x − x_ref| / std(x_ref) over 0.5–1 s, worst axis, against the same FMU at tolerance 1e-9 on a {FINEST:.0e} s grid, which differs from tolerance 1e-10 by the figure in the last column of its first row. Each communication step of sabb_element.fmu is one exchange (SetReal of its 7 inputs, the journal in contact; fmi2DoStep; GetReal of Ft): it integrates nothing, so its accuracy is that of its master.\n", FORCE[0], FORCE[1], FORCE[2]);
+    println!("| σ (s) | communication step (s) | sabb.fmu real-time factor | µs per communication step | err δ | err a | sabb_element.fmu real-time factor | ns per exchange | reference converged to (δ / a) |\n|---|---|---|---|---|---|---|---|---|");
+    for sigma in [0.0025, 2.5e-5] {
+        let reference = coupled(&sabb(sigma, 1e-9), FINEST, &ACCURACY).1;
+        let finer = coupled(&sabb(sigma, 1e-10), FINEST, &ACCURACY).1;
+        let converged = errors(&reference, &finer, 1);
+        for (i, &comm) in STEPS.iter().enumerate() {
+            let w = wall(sigma, comm);
+            let samples = coupled(&sabb(sigma, 0.0), comm, &ACCURACY).1;
+            let (eq, ea) = errors(&samples, &reference, (comm / FINEST).round() as usize);
+            let n = DURATION / comm;
+            let e = element_wall(sigma, comm);
+            let conv = if i == 0 { format!("{:.0e} / {:.0e}", converged.0, converged.1) } else { String::new() };
+            println!(
+                "| {sigma} | {comm:.0e} | {:.1} | {:.2} | {eq:.1e} | {ea:.1e} | {:.0} | {:.0} | {conv} |",
+                DURATION / w,
+                w / n * 1e6,
+                DURATION / e,
+                e / n * 1e9
+            );
+        }
+    }
+    let forces = exchange_ns(&["F_x", "F_y", "F_z"], &["delta_x", "delta_y", "delta_z"]);
+    let loop_io =
+        exchange_ns(&["F_x", "F_y", "F_z", "omega_s"], &["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z"]);
+    println!("\n| sabb.fmu, after a doStep | ns | target |\n|---|---|---|");
+    println!("| fmi2SetReal(F) + fmi2GetReal(δ): the six coupling variables | {forces:.0} | ≤ 150 |");
+    println!("| fmi2SetReal(F, ω_s) + fmi2GetReal(δ, v): the table's loop | {loop_io:.0} | |");
+}
