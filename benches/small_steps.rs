@@ -126,6 +126,43 @@ fn exchange_ns(set: &[&str], get: &[&str]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// `duration` s of sabb.fmu, after [`SETTLE`] s, at communication step `comm` under a load that varies, F_y =
+/// 2000 N + 100 N·sin(2π·100 Hz·t) like a rotor's: held constant over each step (SetReal
+/// alone), or with the rate of the last two values (fmi2SetRealInputDerivatives, as a
+/// master that extrapolates its outputs). Returns the wall time and the FMU's evaluations
+/// and steps per communication step.
+fn varying_load(sigma: f64, comm: f64, duration: f64, ramped: bool) -> (f64, f64, f64) {
+    let fmu = sabb(sigma, 0.0);
+    let f_y = |t: f64| FORCE[1] + 100.0 * (2.0 * std::f64::consts::PI * 100.0 * t).sin();
+    let (vr_f, vr_w) = (abi::vr("F_y"), abi::vr("omega_s"));
+    let outputs: Vec<u32> = ["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z"].iter().map(|n| abi::vr(n)).collect();
+    let mut out = [0.0; 6];
+    let (settle, n) = ((SETTLE / comm).round() as usize, (duration / comm).round() as usize);
+    let counts = |f: &Fmu| f.get(&["solver_rhs_evaluations", "solver_steps"]).1;
+    let (mut start, mut before) = (Instant::now(), vec![0.0; 2]);
+    for k in 0..settle + n {
+        if k == settle {
+            (start, before) = (Instant::now(), counts(&fmu));
+        }
+        let t = k as f64 * comm;
+        let (now, rate) = (f_y(t), (f_y(t) - f_y(t - comm)) / comm);
+        unsafe {
+            (fmu.api.fmi2SetReal)(fmu.c, [vr_f, vr_w].as_ptr(), 2, [now, OMEGA].as_ptr());
+            if ramped {
+                (fmu.api.fmi2SetRealInputDerivatives)(fmu.c, &vr_f, 1, &1, &rate);
+            }
+            assert_eq!((fmu.api.fmi2DoStep)(fmu.c, t, comm, 1), OK, "{}", fmu.last_message());
+            (fmu.api.fmi2GetReal)(fmu.c, outputs.as_ptr(), 6, out.as_mut_ptr());
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let after = counts(&fmu);
+    (wall, (after[0] - before[0]) / n as f64, (after[1] - before[1]) / n as f64)
+}
+
+/// How long [`varying_load`] runs before it measures (s): the start-up from rest is over.
+const SETTLE: f64 = 0.2;
+
 fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
@@ -151,6 +188,17 @@ fn main() {
                 DURATION / e,
                 e / n * 1e9
             );
+        }
+    }
+    println!("\nUnder a varying load, F_y = 2000 N + 100 N·sin(2π·100 Hz·t), 0.1 s after 0.2 s of start-up (wall time of one run): held over each communication step (SetReal alone; a jump at every communication point), or ramped at the rate of the last two values (fmi2SetRealInputDerivatives; canInterpolateInputs is true).\n");
+    println!("| σ (s) | communication step (s) | F_y | real-time factor | evaluations per communication step | steps per communication step |\n|---|---|---|---|---|---|");
+    for sigma in [0.0025, 2.5e-5] {
+        for comm in [1e-4, 1e-5] {
+            for ramped in [false, true] {
+                let (w, evaluations, steps) = varying_load(sigma, comm, 0.1, ramped);
+                let how = if ramped { "ramped" } else { "held" };
+                println!("| {sigma} | {comm:.0e} | {how} | {:.1} | {evaluations:.2} | {steps:.2} |", 0.1 / w);
+            }
         }
     }
     let forces = exchange_ns(&["F_x", "F_y", "F_z"], &["delta_x", "delta_y", "delta_z"]);

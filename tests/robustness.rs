@@ -577,6 +577,44 @@ fn fmu_state_round_trips_continue_bit_identically_and_bad_blobs_are_refused() {
     assert_eq!(fmu.set_state(other), ERROR);
 }
 
+/// The same at communication steps of 1e-5 s, where most steps are W-steps that reuse
+/// the linearization of an earlier step: the state carries it, so a restored instance
+/// continues bit for bit.
+#[test]
+fn fmu_state_round_trips_continue_bit_identically_between_w_steps() {
+    let fmu = Fmu::new("w-steps");
+    assert_eq!(fmu.set(&[("sigma", 0.0025), ("e", 0.02), ("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 50.0)]), OK);
+    fmu.initialize();
+    let outputs = real_outputs();
+    let run = |f: &Fmu, t0: f64| -> Vec<u64> {
+        let mut bits = Vec::new();
+        for n in 0..300 {
+            // The load set again unchanged: a changing one would start a transient at every
+            // communication point, and the W-steps would not pass.
+            assert_eq!(f.set(&[("F_y", 2000.0)]), OK);
+            assert_eq!(f.step(t0 + n as f64 * 1e-5, 1e-5), OK);
+            bits.extend(f.get_vrs(&outputs).1.iter().map(|v| v.to_bits()));
+        }
+        bits
+    };
+    run(&fmu, 0.0);
+    let counts = |f: &Fmu| f.get(&["solver_rhs_evaluations", "solver_steps"]).1;
+    let (s, state) = fmu.get_state();
+    assert_eq!(s, OK);
+    let start = counts(&fmu);
+    let first = run(&fmu, 3e-3);
+    let end = counts(&fmu);
+    // W-steps ran: about 4 evaluations a step, against 6 for RODAS4P.
+    let per_step = (end[0] - start[0]) / (end[1] - start[1]);
+    assert!(per_step < 5.0, "{per_step} evaluations per step: the W-steps did not run");
+    assert_eq!(fmu.set_state(state), OK);
+    assert_eq!(run(&fmu, 3e-3), first, "get/set continues bit for bit");
+    let (s, restored) = fmu.deserialize(&fmu.serialize(state));
+    assert_eq!(s, OK);
+    assert_eq!(fmu.set_state(restored), OK);
+    assert_eq!(run(&fmu, 3e-3), first, "serialize/deserialize continues bit for bit");
+}
+
 fn scenario(name: &str, seed: u64) -> Vec<u64> {
     let fmu = Fmu::new(name);
     let fy = 1000.0 + 100.0 * seed as f64;
