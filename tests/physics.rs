@@ -385,15 +385,13 @@ fn acceleration_is_accurate_at_every_cage_phase() {
     }
 }
 
-/// The accuracy of BENCHMARKS.md (f) at the communication steps 1e-3, 1e-4 and 1e-5 s,
-/// where the steps cut short by the master are W-steps: max|x − x_ref|/std(x_ref) over
-/// 0.5–1 s, worst axis, against tolerance 1e-10 on the 1e-5 s grid, within 1e-3 for δ
-/// and 1e-2 for a in both damping regimes. Measured (δ / a): σ = 0.0025 s 2.4e-7 / 1.3e-3
-/// (1e-3 s) to 1.2e-8 / 8.3e-3 (1e-5 s); σ = 2.5e-5 s at most 1.7e-5 / 1.9e-3.
-///
-/// Not 3e-5 s: there, at σ = 0.0025 s, a_x misses by 2.3e-2 at two of 16 667 points
-/// (t = 0.55524 and 0.95388 s), with or without W-steps; at tolerance 1e-8 by 8.4e-4.
-/// BENCHMARKS.md (f) shows it.
+/// The accuracy of BENCHMARKS.md (f) at the communication steps 1e-3, 1e-4, 3e-5 and
+/// 1e-5 s, where the steps cut short by the master are W-steps: max|x − x_ref|/std(x_ref)
+/// over 0.5–1 s, worst axis, against tolerance 1e-10 on the 1e-5 s grid, within 1e-3 for
+/// δ and 1e-2 for a in both damping regimes. Measured (δ / a, worst over the steps):
+/// σ = 0.0025 s 2.4e-7 / 5.1e-3; σ = 2.5e-5 s 1.7e-5 / 1.9e-3. At 3e-5 s, σ = 0.0025 s,
+/// a_x was off by 2.3e-2 while steps could leave a switch in their last 0.5 %
+/// (SWITCH_TAIL).
 #[test]
 fn accuracy_holds_at_every_communication_step() {
     const FINEST: f64 = 1e-5;
@@ -411,7 +409,7 @@ fn accuracy_holds_at_every_communication_step() {
             out
         };
         let reference = run(1e-10, FINEST);
-        for comm in [1e-3, 1e-4, 1e-5] {
+        for comm in [1e-3, 1e-4, 3e-5, 1e-5] {
             let mine = run(sabb::simulation::DEFAULT_TOLERANCE, comm);
             let stride = (comm / FINEST).round() as usize;
             let n = mine.len();
