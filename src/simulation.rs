@@ -273,8 +273,7 @@ impl Simulation {
     /// outputs are made of, bit for bit [`Bearing::evaluate`]. Its contact sweep is kept
     /// for the first stage of the next step.
     pub fn evaluation(&self, u: &Inputs) -> Evaluation {
-        let inputs = InputRamp { t0: self.now.time, value: *u, rate: Inputs::default() };
-        BearingProblem::new(&self.bearing, inputs, &self.cache).evaluation(self.now.time, &self.now.state)
+        BearingProblem::new(&self.bearing, self.now.inputs, &self.cache).evaluation(&self.now.state, u)
     }
 
     /// The outputs at the current time and inputs.

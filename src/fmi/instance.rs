@@ -141,15 +141,21 @@ impl Instance {
         self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))
     }
 
+    /// The simulation the outputs are read from, rebuilt first if the configuration
+    /// changed after instantiation.
+    fn current_simulation(&mut self) -> Result<&Simulation, Refusal> {
+        if self.stale && self.core.phase != Phase::Instantiated {
+            self.ensure_simulation()?;
+        }
+        self.output_simulation()
+    }
+
     fn current_evaluation(&mut self) -> Result<Evaluation, Refusal> {
         if let Some(e) = self.evaluation {
             return Ok(e);
         }
-        if self.stale && self.core.phase != Phase::Instantiated {
-            self.ensure_simulation()?;
-        }
-        let sim = self.output_simulation()?;
-        let e = sim.evaluation(&self.inputs);
+        let inputs = self.inputs;
+        let e = self.current_simulation()?.evaluation(&inputs);
         self.evaluation = Some(e);
         Ok(e)
     }
@@ -169,10 +175,7 @@ impl Instance {
     /// `None` for the others. The state's own components (δ, v, θ_s) need no evaluation.
     fn evaluated_output(&mut self, vr: u32) -> Result<Option<f64>, Refusal> {
         if let vr::DELTA_X..=vr::DELTA_Z | vr::V_X..=vr::V_Z | vr::THETA_S = vr {
-            if self.stale && self.core.phase != Phase::Instantiated {
-                self.ensure_simulation()?;
-            }
-            let y = self.output_simulation()?.state();
+            let y = self.current_simulation()?.state();
             return Ok(Some(match vr {
                 vr::DELTA_X..=vr::DELTA_Z => y[(vr - vr::DELTA_X) as usize],
                 vr::V_X..=vr::V_Z => y[3 + (vr - vr::V_X) as usize],

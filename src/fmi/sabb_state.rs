@@ -4,7 +4,6 @@
 
 use std::any::Any;
 
-use crate::bearing::dynamics::Jacobian;
 use crate::bearing::{BearingParams, InputRamp, Inputs, State};
 use crate::simulation::{Snapshot, SolverSettings, DEFAULT_TOLERANCE};
 use crate::solver::{Bdf, KeptLinearization, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
@@ -135,9 +134,7 @@ impl FmuState {
                             None => e.u8(0),
                             Some(kept) => {
                                 e.u8(1);
-                                for column in kept.dfdy.column_iter() {
-                                    e.state(&column.into_owned());
-                                }
+                                e.jacobian(&kept.dfdy);
                                 e.state(&kept.dfdt);
                             }
                         }
@@ -159,9 +156,7 @@ impl FmuState {
                         e.u64(b.order as u64);
                         e.f64(b.h);
                         e.u64(b.equal_steps as u64);
-                        for column in b.jacobian.column_iter() {
-                            e.state(&column.into_owned());
-                        }
+                        e.jacobian(&b.jacobian);
                         e.u8(b.jacobian_is_current as u8);
                     }
                 }
@@ -208,16 +203,9 @@ impl FmuState {
                         next_step: d.f64()?,
                         accepted_step: d.f64()?,
                         accepted_error: d.f64()?,
-                        kept: match d.u8()? {
-                            0 => None,
-                            1 => {
-                                let mut dfdy = Jacobian::zeros();
-                                for m in 0..dfdy.ncols() {
-                                    dfdy.set_column(m, &d.state()?);
-                                }
-                                Some(KeptLinearization { dfdy, dfdt: d.state()? })
-                            }
-                            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+                        kept: match d.flag()? {
+                            false => None,
+                            true => Some(KeptLinearization { dfdy: d.jacobian()?, dfdt: d.state()? }),
                         },
                         w_wait: u32::try_from(d.u64()?).map_err(|_| "the serialized W-step count is out of range")?,
                         w_backoff: u32::try_from(d.u64()?)
@@ -238,15 +226,8 @@ impl FmuState {
                         b.h = d.f64()?;
                         b.equal_steps =
                             usize::try_from(d.u64()?).map_err(|_| "the serialized BDF step count is out of range")?;
-                        for m in 0..b.jacobian.ncols() {
-                            let column = d.state()?;
-                            b.jacobian.set_column(m, &column);
-                        }
-                        b.jacobian_is_current = match d.u8()? {
-                            0 => false,
-                            1 => true,
-                            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
-                        };
+                        b.jacobian = d.jacobian()?;
+                        b.jacobian_is_current = d.flag()?;
                         Solver::Bdf(b)
                     }
                     _ => return Err("the serialized state has an unknown solver"),

@@ -16,6 +16,7 @@
 //! each FMU's encoder. A blob from another FMU, another layout version, or
 //! one truncated or altered anywhere is refused.
 
+use crate::bearing::dynamics::Jacobian;
 use crate::bearing::{BearingParams, Inputs, State};
 
 use super::variables::{Causality, VariableInfo};
@@ -75,6 +76,10 @@ impl Encoder {
     }
     pub(crate) fn state(&mut self, v: &State) {
         v.iter().for_each(|x| self.f64(*x));
+    }
+    /// Column by column.
+    pub(crate) fn jacobian(&mut self, j: &Jacobian) {
+        j.iter().for_each(|x| self.f64(*x));
     }
     pub(crate) fn optional(&mut self, v: Option<f64>) {
         self.u8(v.is_some() as u8);
@@ -174,6 +179,22 @@ impl<'a> Decoder<'a> {
             *x = self.f64()?;
         }
         Ok(s)
+    }
+    /// Column by column, as [`Encoder::jacobian`] writes it.
+    pub(crate) fn jacobian(&mut self) -> Result<Jacobian, DecodeError> {
+        let mut j = Jacobian::zeros();
+        for x in j.iter_mut() {
+            *x = self.f64()?;
+        }
+        Ok(j)
+    }
+    /// A u8 that must be 0 or 1.
+    pub(crate) fn flag(&mut self) -> Result<bool, DecodeError> {
+        match self.u8()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            _ => Err("a flag in the serialized state is neither 0 nor 1"),
+        }
     }
     pub(crate) fn optional(&mut self) -> Result<Option<f64>, DecodeError> {
         let present = self.u8()?;

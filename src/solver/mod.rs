@@ -19,7 +19,7 @@ use crate::bearing::contact::Angles;
 use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{displacement, shaft_angle, ContactResponse, Linearization, State};
-use crate::bearing::{Bearing, Evaluation, InputRamp};
+use crate::bearing::{Bearing, Evaluation, InputRamp, Inputs};
 
 /// y' = f(t, y) with its linearization.
 pub trait OdeProblem {
@@ -213,9 +213,9 @@ impl<'a> BearingProblem<'a> {
 }
 
 impl BearingProblem<'_> {
-    /// The equations of motion at (t, y), bit for bit [`Bearing::evaluate`] with the
-    /// inputs at t (and the spall window, if any).
-    pub fn evaluation(&self, t: f64, y: &State) -> Evaluation {
+    /// The equations of motion at state y with inputs u, bit for bit [`Bearing::evaluate`]
+    /// (with the spall window, if any).
+    pub fn evaluation(&self, y: &State, u: &Inputs) -> Evaluation {
         let (q, theta) = (displacement(y), shaft_angle(y));
         let angles = self.angles(theta);
         let (key_q, key_theta, cached) = self.cache.response.get();
@@ -226,14 +226,15 @@ impl BearingProblem<'_> {
             self.cache.response.set((q, theta, r));
             r
         };
-        self.bearing.evaluate_from(y, &self.inputs.at(t), &angles, &response)
+        self.bearing.evaluate_from(y, u, &angles, &response)
     }
 }
 
 impl OdeProblem for BearingProblem<'_> {
     #[inline]
     fn rhs(&self, t: f64, y: &State) -> State {
-        self.evaluation(t, y).state_derivative(y, &self.inputs.at(t))
+        let u = self.inputs.at(t);
+        self.evaluation(y, &u).state_derivative(y, &u)
     }
 
     fn linearize(&self, t: f64, y: &State) -> Linearization {

@@ -211,7 +211,10 @@ impl<const S: usize> WMethod<S> {
 /// any Jacobian), and its first stage is the contact sweep that evaluated the outputs of
 /// the last communication point: three new sweeps instead of five and a Jacobian. It is
 /// accepted only within the same tolerance; otherwise the RODAS4P step is taken.
-pub const ROS34PW2: Transformed<4> = WMethod {
+pub const ROS34PW2: Transformed<4> = ROS34PW2_PUBLISHED.transformed();
+
+/// ROS34PW2's coefficients as Rang & Angermann publish them (see [`ROS34PW2`]).
+pub const ROS34PW2_PUBLISHED: WMethod<4> = WMethod {
     gamma: 4.3586652150845900e-1,
     alpha: [
         [0.0, 0.0, 0.0, 0.0],
@@ -227,8 +230,7 @@ pub const ROS34PW2: Transformed<4> = WMethod {
     ],
     b: [2.4212380706095346e-1, -1.2232505839045147, 1.5452602553351020, 4.3586652150845900e-1],
     b_hat: [3.7810903145819369e-1, -9.6042292212423178e-2, 0.5, 2.1793326075422950e-1],
-}
-.transformed();
+};
 
 /// The error norm a W-step must stay within, as a fraction of the tolerance. Its own
 /// estimate is of order 2 and the acceleration output, a small residual of large forces
@@ -593,23 +595,7 @@ mod tests {
         // The transformed stages reproduce the published y_new = y + Σ b_i·k_i and the
         // embedded one on y' = λy, where each stage is a number: with z = hλ,
         // (1 − γz)·k_i = z·(1 + Σ α_ij k_j) + z·Σ γ_ij k_j.
-        let w = WMethod {
-            gamma: 4.3586652150845900e-1,
-            alpha: [
-                [0.0, 0.0, 0.0, 0.0],
-                [8.7173304301691801e-1, 0.0, 0.0, 0.0],
-                [8.4457060015369423e-1, -1.1299064236484185e-1, 0.0, 0.0],
-                [0.0, 0.0, 1.0, 0.0],
-            ],
-            gamma_ij: [
-                [0.0, 0.0, 0.0, 0.0],
-                [-8.7173304301691801e-1, 0.0, 0.0, 0.0],
-                [-9.0338057013044082e-1, 5.4180672388095326e-2, 0.0, 0.0],
-                [2.4212380706095346e-1, -1.2232505839045147, 5.4526025533510214e-1, 0.0],
-            ],
-            b: [2.4212380706095346e-1, -1.2232505839045147, 1.5452602553351020, 4.3586652150845900e-1],
-            b_hat: [3.7810903145819369e-1, -9.6042292212423178e-2, 0.5, 2.1793326075422950e-1],
-        };
+        let w = &ROS34PW2_PUBLISHED;
         for z in [-0.3, -7.0, 0.2] {
             let mut k = [0.0; 4];
             for i in 0..4 {
@@ -622,29 +608,17 @@ mod tests {
             }
             let published: f64 = 1.0 + (0..4).map(|i| w.b[i] * k[i]).sum::<f64>();
             let published_error: f64 = (0..4).map(|i| (w.b[i] - w.b_hat[i]) * k[i]).sum();
-            // The transformed form of the same step, y = 1, h = 1, λ = z.
-            let t = &ROS34PW2;
-            let mut u = [0.0; 4];
-            for i in 0..4 {
-                let (mut a, mut c) = (1.0, 0.0);
-                for j in 0..i {
-                    a += t.tableau.a[i][j] * u[j];
-                    c += t.tableau.c[i][j] * u[j];
-                }
-                u[i] = (z * a + c) / (1.0 / t.tableau.gamma - z);
-            }
-            let transformed: f64 = 1.0 + (0..4).map(|i| t.tableau.m[i] * u[i]).sum::<f64>();
-            let transformed_error: f64 = (0..4).map(|i| t.error[i] * u[i]).sum();
+            let (transformed, transformed_error) = transformed_step(&ROS34PW2, z);
             assert!((published - transformed).abs() < 1e-14, "z = {z}: {published} vs {transformed}");
             assert!((published_error - transformed_error).abs() < 1e-14, "z = {z}");
         }
         // Stiffly accurate and L-stable: R(z) → 0 as z → −∞.
-        assert!(t_limit(&ROS34PW2).abs() < 1e-9);
+        assert!(transformed_step(&ROS34PW2, -1e12).0.abs() < 1e-9);
     }
 
-    /// The stability function of a transformed method far out on the negative axis.
-    fn t_limit(t: &Transformed<4>) -> f64 {
-        let z = -1e12;
+    /// One step of a transformed method on y' = λy from y = 1 with hλ = z: y_new (the
+    /// stability function R(z)) and the error estimate.
+    fn transformed_step(t: &Transformed<4>, z: f64) -> (f64, f64) {
         let mut u = [0.0; 4];
         for i in 0..4 {
             let (mut a, mut c) = (1.0, 0.0);
@@ -654,7 +628,7 @@ mod tests {
             }
             u[i] = (z * a + c) / (1.0 / t.tableau.gamma - z);
         }
-        1.0 + (0..4).map(|i| t.tableau.m[i] * u[i]).sum::<f64>()
+        (1.0 + (0..4).map(|i| t.tableau.m[i] * u[i]).sum::<f64>(), (0..4).map(|i| t.error[i] * u[i]).sum())
     }
 
     #[test]
