@@ -2,12 +2,14 @@
 //! truth: `variables.toml` for sabb, `sabb_element.toml` for the force element):
 //! - `$OUT_DIR/<prefix>modelDescription.xml`, the FMI 2.0 model description;
 //! - `$OUT_DIR/<prefix>variables.rs`, the value-reference constants and variable table;
-//! - `$OUT_DIR/<prefix>variables.html`, the variable table of the documentation.
+//! - `$OUT_DIR/<prefix>variables.html`, the variable table of the documentation;
+//! - `$OUT_DIR/bearing_params.rs`, from sabb's table: the struct of the bearing's
+//!   parameters, its defaults, its access by name and its range checks.
 //!
 //! A table may take its parameters from another one (`[parameters] from = …`), so that
 //! the force element declares the bearing's parameters nowhere but in sabb's table.
 
-use std::collections::HashSet;
+use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -22,12 +24,17 @@ struct Spec {
     /// Parameters taken from another table, all but the excluded ones, after this
     /// table's own variables.
     parameters: Option<Imported>,
+    /// The groups of bearing parameters: a dotted `field`'s first part, and its type.
+    #[serde(default)]
+    groups: BTreeMap<String, String>,
     variable: Vec<Variable>,
 }
 
 #[derive(Deserialize)]
 struct Imported {
     from: String,
+    /// Added to each imported parameter's value reference.
+    vr_offset: u32,
     #[serde(default)]
     exclude: Vec<String>,
 }
@@ -56,6 +63,11 @@ struct Experiment {
 #[derive(Deserialize, Clone)]
 struct Variable {
     name: String,
+    vr: u32,
+    /// For a bearing parameter: its field of `BearingParams` (dotted within a group).
+    field: Option<String>,
+    /// The Rust type of that field when it is not f64 (Real) or usize (Integer).
+    rust_type: Option<String>,
     #[serde(rename = "type")]
     kind: String,
     causality: String,
@@ -115,13 +127,16 @@ fn value_text(v: &toml::Value) -> String {
     }
 }
 
-fn float_literal(v: &Option<toml::Value>) -> String {
+fn f64_literal(v: &toml::Value) -> String {
     match v {
-        None => "None".into(),
-        Some(toml::Value::Float(f)) => format!("Some({f:?}_f64)"),
-        Some(toml::Value::Integer(i)) => format!("Some({i}.0_f64)"),
-        Some(other) => panic!("unsupported value {other}"),
+        toml::Value::Float(f) => format!("{f:?}_f64"),
+        toml::Value::Integer(i) => format!("{i}.0_f64"),
+        other => panic!("unsupported value {other}"),
     }
+}
+
+fn float_literal(v: &Option<toml::Value>) -> String {
+    v.as_ref().map_or("None".into(), |v| format!("Some({})", f64_literal(v)))
 }
 
 fn const_name(name: &str) -> String {
@@ -230,11 +245,11 @@ fn write_default_experiment(w: &mut XmlWriter, e: &Experiment) {
     .unwrap();
 }
 
-/// ModelVariables: one ScalarVariable per table entry, its value reference its position.
+/// ModelVariables: one ScalarVariable per table entry, in the table's order.
 fn write_variables(w: &mut XmlWriter, spec: &Spec) {
     w.write_event(Event::Start(BytesStart::new("ModelVariables"))).unwrap();
-    for (vr, v) in spec.variable.iter().enumerate() {
-        let vr_text = vr.to_string();
+    for v in &spec.variable {
+        let vr_text = v.vr.to_string();
         let mut sv = BytesStart::new("ScalarVariable").with_attributes([
             ("name", v.name.as_str()),
             ("valueReference", vr_text.as_str()),
@@ -315,16 +330,24 @@ fn rust(spec: &Spec, guid: &str) -> String {
     writeln!(out, "pub const LOG_CATEGORIES: [&str; {}] = [{}];", names.len(), names.join(", ")).unwrap();
     writeln!(out, "/// Value references, one per variable.").unwrap();
     writeln!(out, "pub mod vr {{").unwrap();
-    for (vr, v) in spec.variable.iter().enumerate() {
+    for v in &spec.variable {
         writeln!(out, "    /// {}", v.description).unwrap();
-        writeln!(out, "    pub const {}: u32 = {vr};", const_name(&v.name)).unwrap();
+        writeln!(out, "    pub const {}: u32 = {};", const_name(&v.name), v.vr).unwrap();
     }
     writeln!(out, "}}").unwrap();
-    writeln!(out, "/// Every variable, indexed by value reference.").unwrap();
+    let largest = spec.variable.iter().map(|v| v.vr).max().unwrap_or(0) as usize;
+    let mut by_vr = vec![u16::MAX; largest + 1];
+    for (i, v) in spec.variable.iter().enumerate() {
+        by_vr[v.vr as usize] = i as u16;
+    }
+    let by_vr: Vec<String> = by_vr.iter().map(u16::to_string).collect();
+    writeln!(out, "/// The position in [`VARIABLES`] of each value reference; u16::MAX for none.").unwrap();
+    writeln!(out, "const BY_VR: [u16; {}] = [{}];", by_vr.len(), by_vr.join(", ")).unwrap();
+    writeln!(out, "/// Every variable, in the table's order.").unwrap();
     // The table's ranges are the TOML's numbers as written (π as 3.141592653589793).
     writeln!(out, "#[allow(clippy::approx_constant)]").unwrap();
     writeln!(out, "pub const VARIABLES: &[VariableInfo] = &[").unwrap();
-    for (vr, v) in spec.variable.iter().enumerate() {
+    for v in &spec.variable {
         let kind = match v.kind.as_str() {
             "Real" => "Kind::Real",
             "Integer" => "Kind::Integer",
@@ -338,8 +361,9 @@ fn rust(spec: &Spec, guid: &str) -> String {
         };
         writeln!(
             out,
-            "    VariableInfo {{ name: {:?}, vr: {vr}, kind: {kind}, causality: {causality}, variability: {:?}, unit: {:?}, start: {}, min: {}, max: {} }},",
+            "    VariableInfo {{ name: {:?}, vr: {}, kind: {kind}, causality: {causality}, variability: {:?}, unit: {:?}, start: {}, min: {}, max: {} }},",
             v.name,
+            v.vr,
             v.variability(),
             v.unit.clone().unwrap_or_default(),
             float_literal(&v.start),
@@ -360,15 +384,16 @@ fn html(spec: &Spec) -> String {
     let mut out = String::from(
         "<table>\n<tr><th>name</th><th>vr</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>range</th><th>description</th></tr>\n",
     );
-    for (vr, v) in spec.variable.iter().enumerate() {
+    for v in &spec.variable {
         let range = match (&v.min, &v.max) {
             (Some(a), Some(b)) => format!("[{}, {}]", value_text(a), value_text(b)),
             _ => String::new(),
         };
         writeln!(
             out,
-            "<tr><td><code>{}</code></td><td>{vr}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{range}</td><td>{}</td></tr>",
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{range}</td><td>{}</td></tr>",
             v.name,
+            v.vr,
             v.causality,
             v.kind,
             v.unit.clone().unwrap_or_default(),
@@ -394,21 +419,178 @@ fn read_spec(file: &str) -> Spec {
         }
         let taken =
             source.variable.into_iter().filter(|v| v.causality == "parameter" && !imported.exclude.contains(&v.name));
-        spec.variable.extend(taken);
+        spec.variable.extend(taken.map(|v| Variable { vr: v.vr + imported.vr_offset, ..v }));
     }
-    let mut seen = HashSet::new();
+    let (mut names, mut vrs) = (HashSet::new(), HashSet::new());
     for v in &spec.variable {
         assert!(
-            seen.insert(const_name(&v.name)),
+            names.insert(const_name(&v.name)),
             "two variables of {path} map to the constant {}",
             const_name(&v.name)
         );
+        assert!(vrs.insert(v.vr), "two variables of {path} have the value reference {}", v.vr);
+        assert!(v.vr < u16::MAX as u32, "{}: value reference {} is too large", v.name, v.vr);
     }
+    check_vectors(&spec, &path);
     spec
 }
 
+/// The FMI layers read a vector's components by their offset from the first: the
+/// components of `<name>_x`, `_y`, `_z` (and of a 3x3 matrix, `_xx` … `_zz`, row by
+/// row) must have consecutive value references, in that order.
+fn check_vectors(spec: &Spec, path: &str) {
+    let vr_of = |name: &str| spec.variable.iter().find(|v| v.name == name).map(|v| v.vr);
+    for v in &spec.variable {
+        for components in [&["x", "y", "z"][..], &["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"][..]] {
+            let Some(base) = v.name.strip_suffix(&format!("_{}", components[0])) else { continue };
+            let found: Option<Vec<u32>> = components.iter().map(|c| vr_of(&format!("{base}_{c}"))).collect();
+            if let Some(vrs) = found {
+                let consecutive = vrs.windows(2).all(|w| w[1] == w[0] + 1);
+                assert!(consecutive, "{path}: the components of {base} need consecutive value references, not {vrs:?}");
+            }
+        }
+    }
+}
+
+/// The field type of a bearing parameter.
+fn rust_type(v: &Variable) -> &str {
+    match (&v.rust_type, v.kind.as_str()) {
+        (Some(t), _) => t,
+        (None, "Real") => "f64",
+        (None, "Integer") => "usize",
+        (None, other) => panic!("{}: unsupported type {other}", v.name),
+    }
+}
+
+/// A bound as an error message says it: 1e6, 0.005, pi.
+fn bound_text(v: &toml::Value) -> String {
+    use std::f64::consts::{PI, TAU};
+    let x = match v {
+        toml::Value::Integer(i) => return i.to_string(),
+        toml::Value::Float(f) => *f,
+        other => panic!("unsupported value {other}"),
+    };
+    let sign = if x < 0.0 { "-" } else { "" };
+    match x.abs() {
+        a if a == PI => format!("{sign}pi"),
+        a if a == TAU => format!("{sign}2*pi"),
+        a if a != 0.0 && !(1e-3..1e4).contains(&a) => format!("{x:e}"),
+        _ => format!("{x}"),
+    }
+}
+
+/// The allowed range of a bearing parameter, as its error message says it.
+fn allowed_text(v: &Variable) -> String {
+    let (min, max) = match (&v.min, &v.max) {
+        (Some(a), Some(b)) => (bound_text(a), bound_text(b)),
+        _ => panic!("bearing parameter {} needs a min and a max", v.name),
+    };
+    match (v.kind.as_str(), &v.unit) {
+        ("Integer", _) => format!("an integer in [{min}, {max}]"),
+        (_, Some(unit)) => format!("in [{min}, {max}] {unit}"),
+        (_, None) => format!("in [{min}, {max}]"),
+    }
+}
+
+/// The bearing's parameter struct, its defaults, its access by name and its range
+/// checks, from the table's parameters that name a `field`.
+fn bearing_params(spec: &Spec) -> String {
+    let params: Vec<&Variable> = spec.variable.iter().filter(|v| v.field.is_some()).collect();
+    let field = |v: &Variable| v.field.clone().unwrap();
+    let mut out = String::new();
+    writeln!(out, "// Generated by build.rs from modelDescription/variables.toml. Do not edit.").unwrap();
+    writeln!(out, "/// The bearing's parameters, all SI: one field per entry of the variable table").unwrap();
+    writeln!(out, "/// (modelDescription/variables.toml) that names a `field`.").unwrap();
+    writeln!(out, "#[derive(Clone, Debug, PartialEq)]").unwrap();
+    writeln!(out, "pub struct BearingParams {{").unwrap();
+    let mut groups_seen = HashSet::new();
+    for v in &params {
+        let f = field(v);
+        match f.split_once('.') {
+            None => {
+                let unit = v.unit.as_ref().map(|u| format!(" ({u})")).unwrap_or_default();
+                writeln!(out, "    /// `{}`: {}{unit}.", v.name, v.description).unwrap();
+                writeln!(out, "    pub {f}: {},", rust_type(v)).unwrap();
+            }
+            Some((group, _)) => {
+                if groups_seen.insert(group.to_string()) {
+                    let ty = spec.groups.get(group).unwrap_or_else(|| panic!("{}: no [groups] entry {group}", v.name));
+                    writeln!(out, "    /// The parameters `{group}_*`.").unwrap();
+                    writeln!(out, "    pub {group}: {ty},").unwrap();
+                }
+            }
+        }
+    }
+    writeln!(out, "}}\n").unwrap();
+    writeln!(out, "impl Default for BearingParams {{").unwrap();
+    writeln!(out, "    /// Each parameter's `start` in the table.").unwrap();
+    writeln!(out, "    fn default() -> Self {{").unwrap();
+    writeln!(out, "        Self {{").unwrap();
+    let mut groups: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let mut order = Vec::new();
+    for v in &params {
+        let start = v.start.as_ref().unwrap_or_else(|| panic!("bearing parameter {} needs a start", v.name));
+        let value = format!("ParamValue::from_number({})", f64_literal(start));
+        let f = field(v);
+        match f.split_once('.') {
+            None => {
+                writeln!(out, "            {f}: {value},").unwrap();
+            }
+            Some((group, member)) => {
+                if !groups.contains_key(group) {
+                    order.push(group.to_string());
+                }
+                groups.entry(group.to_string()).or_default().push(format!("{member}: {value}"));
+            }
+        }
+    }
+    for group in order {
+        let ty = &spec.groups[&group];
+        writeln!(out, "            {group}: {ty} {{ {} }},", groups[&group].join(", ")).unwrap();
+    }
+    writeln!(out, "        }}\n    }}\n}}\n").unwrap();
+    writeln!(out, "impl BearingParams {{").unwrap();
+    writeln!(out, "    /// The parameter called `name` in the variable table, as a number (integers and").unwrap();
+    writeln!(out, "    /// enumerations as their codes); `None` for another name.").unwrap();
+    writeln!(out, "    pub fn get(&self, name: &str) -> Option<f64> {{").unwrap();
+    writeln!(out, "        Some(match name {{").unwrap();
+    for v in &params {
+        writeln!(out, "            {:?} => self.{}.to_number(),", v.name, field(v)).unwrap();
+    }
+    writeln!(out, "            _ => return None,\n        }})\n    }}\n").unwrap();
+    writeln!(out, "    /// Sets the parameter called `name` (see [`BearingParams::get`]); `false` for another")
+        .unwrap();
+    writeln!(out, "    /// name. Integers are truncated; an enumeration's unknown code leaves its default").unwrap();
+    writeln!(out, "    /// (see [`ParamValue`]). [`BearingParams::validate`] judges the result.").unwrap();
+    writeln!(out, "    pub fn set(&mut self, name: &str, value: f64) -> bool {{").unwrap();
+    writeln!(out, "        match name {{").unwrap();
+    for v in &params {
+        writeln!(out, "            {:?} => self.{} = ParamValue::from_number(value),", v.name, field(v)).unwrap();
+    }
+    writeln!(out, "            _ => return false,\n        }}\n        true\n    }}\n").unwrap();
+    writeln!(out, "    /// Each number parameter within its table range, naming the first that is not.").unwrap();
+    writeln!(out, "    /// (An enumeration holds nothing but its codes.)").unwrap();
+    writeln!(out, "    #[allow(clippy::approx_constant)] // the table's bounds as written, pi among them").unwrap();
+    writeln!(out, "    fn check_ranges(&self) -> Result<(), BearingError> {{").unwrap();
+    for v in params.iter().filter(|v| v.rust_type.is_none()) {
+        let bound = |b: &Option<toml::Value>| f64_literal(b.as_ref().expect("checked by allowed_text"));
+        writeln!(
+            out,
+            "        check_range(self.{}.to_number(), {}, {}, {:?}, {:?})?;",
+            field(v),
+            bound(&v.min),
+            bound(&v.max),
+            v.name,
+            allowed_text(v)
+        )
+        .unwrap();
+    }
+    writeln!(out, "        Ok(())\n    }}\n}}").unwrap();
+    out
+}
+
 /// Writes the model description, the Rust table and the documentation table of one FMU.
-fn generate(file: &str, prefix: &str, out: &Path) {
+fn generate(file: &str, prefix: &str, out: &Path) -> Spec {
     let spec = read_spec(file);
     // The GUID is a hash of the interface as parsed, not of the file's text: a comment
     // or a reordering of keys leaves it alone.
@@ -416,12 +598,14 @@ fn generate(file: &str, prefix: &str, out: &Path) {
     std::fs::write(out.join(format!("{prefix}modelDescription.xml")), xml(&spec, &guid)).unwrap();
     std::fs::write(out.join(format!("{prefix}variables.rs")), rust(&spec, &guid)).unwrap();
     std::fs::write(out.join(format!("{prefix}variables.html")), html(&spec)).unwrap();
+    spec
 }
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     let out = std::env::var("OUT_DIR").unwrap();
     let out = Path::new(&out);
-    generate("variables.toml", "", out);
+    let sabb = generate("variables.toml", "", out);
+    std::fs::write(out.join("bearing_params.rs"), bearing_params(&sabb)).unwrap();
     generate("sabb_element.toml", "sabb_element_", out);
 }

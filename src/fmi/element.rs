@@ -19,6 +19,8 @@ use super::variables::{Causality, Kind, VariableInfo};
 
 /// The element's seven inputs, in the order of their value references.
 pub const INPUTS: usize = 7;
+// The inputs are held in arrays indexed by their value references, 0 to 6.
+const _: () = assert!(vr::DELTA_X == 0 && vr::V_X == 3 && vr::OMEGA_S == INPUTS as u32 - 1);
 
 /// Step of the central difference for output derivatives and for the directional
 /// derivatives of the stiffness outputs, relative to the input scales below.

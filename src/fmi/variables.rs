@@ -40,8 +40,9 @@ pub const MODEL_DESCRIPTION: &str = include_str!(concat!(env!("OUT_DIR"), "/mode
 pub const VARIABLES_HTML: &str = include_str!(concat!(env!("OUT_DIR"), "/variables.html"));
 
 /// The variable with value reference `vr`, if any.
+#[inline]
 pub fn lookup(vr: u32) -> Option<&'static VariableInfo> {
-    VARIABLES.get(vr as usize)
+    VARIABLES.get(*BY_VR.get(vr as usize)? as usize)
 }
 
 /// The force element's variables (sabb_element.fmu).
@@ -57,7 +58,8 @@ pub mod element {
     pub const VARIABLES_HTML: &str = include_str!(concat!(env!("OUT_DIR"), "/sabb_element_variables.html"));
 
     /// The variable with value reference `vr`, if any.
+    #[inline]
     pub fn lookup(vr: u32) -> Option<&'static VariableInfo> {
-        VARIABLES.get(vr as usize)
+        VARIABLES.get(*BY_VR.get(vr as usize)? as usize)
     }
 }

@@ -96,11 +96,7 @@ pub static ELEMENT: Model = Model { identifier: "sabb_element", guid: element::G
 
 impl Model {
     pub fn vr(&self, name: &str) -> u32 {
-        self.variables
-            .iter()
-            .find(|v| v.name == name)
-            .unwrap_or_else(|| panic!("{} has no variable {name}", self.identifier))
-            .vr
+        self.variable(name).vr
     }
 
     /// Every Real output's value reference.
@@ -113,7 +109,10 @@ impl Model {
     }
 
     pub fn variable(&self, name: &str) -> &'static VariableInfo {
-        &self.variables[self.vr(name) as usize]
+        self.variables
+            .iter()
+            .find(|v| v.name == name)
+            .unwrap_or_else(|| panic!("{} has no variable {name}", self.identifier))
     }
 }
 
