@@ -10,10 +10,10 @@
 //! law h ∝ s^p of the steps within 3 ms of one (README, "Model decisions and limits").
 
 use nalgebra::Vector3;
-use sabb::bearing::dynamics::{displacement, shaft_angle, Linearization, State};
+use sabb::bearing::dynamics::{displacement, shaft_angle, State, N_STATES};
 use sabb::bearing::{Bearing, BearingParams, InputRamp, Inputs};
-use sabb::simulation::{nominal_state, Simulation, SolverSettings};
-use sabb::solver::{BearingProblem, Integrator, JacobianShape, OdeProblem, ProblemCache, Rosenbrock, Stats, Switch};
+use sabb::simulation::{nominal_state, BearingProblem, ProblemCache, Simulation, SolverSettings};
+use sabb::solver::{Integrator, JacobianShape, Linearization, OdeProblem, Rosenbrock, Stats, Switch};
 use std::cell::RefCell;
 
 #[path = "../tests/common/accuracy.rs"]
@@ -25,11 +25,11 @@ struct Recording<'a> {
     step_starts: RefCell<Vec<(f64, State)>>,
 }
 
-impl OdeProblem for Recording<'_> {
+impl OdeProblem<N_STATES> for Recording<'_> {
     fn rhs(&self, t: f64, y: &State) -> State {
         self.problem.rhs(t, y)
     }
-    fn linearize(&self, t: f64, y: &State) -> Linearization {
+    fn linearize(&self, t: f64, y: &State) -> Linearization<N_STATES> {
         // One linearization per step, kept for its retries: a step starts here.
         self.step_starts.borrow_mut().push((t, *y));
         self.problem.linearize(t, y)

@@ -4,8 +4,8 @@
 use nalgebra::Vector3;
 use sabb::bearing::dynamics::{displacement, shaft_angle};
 use sabb::bearing::{Bearing, BearingParams, Inputs};
+use sabb::simulation::Solver;
 use sabb::simulation::{Simulation, SolverSettings};
-use sabb::solver::Solver;
 
 #[path = "common/accuracy.rs"]
 mod accuracy;
@@ -291,7 +291,7 @@ fn bdf_starts_again_when_an_input_jumps_and_follows_the_jump() {
             sim.advance(1e-3).unwrap();
         }
         let order = |sim: &Simulation| match &sim.snapshot().solver {
-            Solver::Bdf(b) => b.order,
+            Solver::Bdf(b) => b.order(),
             _ => usize::MAX,
         };
         if check_history {

@@ -4,9 +4,9 @@
 
 use std::any::Any;
 
-use crate::bearing::{BearingParams, InputRamp, Inputs, State};
-use crate::simulation::{Snapshot, SolverSettings, DEFAULT_TOLERANCE};
-use crate::solver::{Bdf, KeptLinearization, Rk4, Rosenbrock, Solver, Stats, BDF_MAX_ORDER};
+use crate::bearing::{BearingParams, InputRamp, Inputs};
+use crate::simulation::{Snapshot, Solver, SolverSettings, DEFAULT_TOLERANCE};
+use crate::solver::Stats;
 
 use super::core::{Phase, Snapshot as SavedSnapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
@@ -121,45 +121,7 @@ impl FmuState {
                 e.f64(s.inputs.t0);
                 e.inputs(&s.inputs.value);
                 e.inputs(&s.inputs.rate);
-                match &s.solver {
-                    Solver::Rosenbrock(r) => {
-                        e.u8(0);
-                        e.f64(r.rtol);
-                        e.state(&r.atol);
-                        e.f64(r.max_step);
-                        e.f64(r.next_step);
-                        e.f64(r.accepted_step);
-                        e.f64(r.accepted_error);
-                        match &r.kept {
-                            None => e.u8(0),
-                            Some(kept) => {
-                                e.u8(1);
-                                e.jacobian(&kept.dfdy);
-                                e.state(&kept.dfdt);
-                            }
-                        }
-                        e.u64(r.w_wait as u64);
-                        e.u64(r.w_backoff as u64);
-                    }
-                    Solver::Rk4(r) => {
-                        e.u8(1);
-                        e.f64(r.step);
-                    }
-                    Solver::Bdf(b) => {
-                        e.u8(2);
-                        e.f64(b.rtol);
-                        e.state(&b.atol);
-                        e.f64(b.max_step);
-                        for row in &b.differences {
-                            e.state(row);
-                        }
-                        e.u64(b.order as u64);
-                        e.f64(b.h);
-                        e.u64(b.equal_steps as u64);
-                        e.jacobian(&b.jacobian);
-                        e.u8(b.jacobian_is_current as u8);
-                    }
-                }
+                s.solver.save(e);
                 for v in [
                     s.stats.accepted_steps,
                     s.stats.rejected_steps,
@@ -195,43 +157,7 @@ impl FmuState {
                 let time = d.f64()?;
                 let state = d.state()?;
                 let inputs = InputRamp { t0: d.f64()?, value: d.inputs()?, rate: d.inputs()? };
-                let solver = match d.u8()? {
-                    0 => Solver::Rosenbrock(Rosenbrock {
-                        rtol: d.f64()?,
-                        atol: d.state()?,
-                        max_step: d.f64()?,
-                        next_step: d.f64()?,
-                        accepted_step: d.f64()?,
-                        accepted_error: d.f64()?,
-                        kept: match d.flag()? {
-                            false => None,
-                            true => Some(KeptLinearization { dfdy: d.jacobian()?, dfdt: d.state()? }),
-                        },
-                        w_wait: u32::try_from(d.u64()?).map_err(|_| "the serialized W-step count is out of range")?,
-                        w_backoff: u32::try_from(d.u64()?)
-                            .map_err(|_| "the serialized W-step count is out of range")?,
-                    }),
-                    1 => Solver::Rk4(Rk4 { step: d.f64()? }),
-                    2 => {
-                        let mut b = Bdf::new(d.f64()?, State::zeros());
-                        b.atol = d.state()?;
-                        b.max_step = d.f64()?;
-                        for row in b.differences.iter_mut() {
-                            *row = d.state()?;
-                        }
-                        b.order = usize::try_from(d.u64()?).map_err(|_| "the serialized BDF order is out of range")?;
-                        if b.order > BDF_MAX_ORDER {
-                            return Err("the serialized BDF order is out of range");
-                        }
-                        b.h = d.f64()?;
-                        b.equal_steps =
-                            usize::try_from(d.u64()?).map_err(|_| "the serialized BDF step count is out of range")?;
-                        b.jacobian = d.jacobian()?;
-                        b.jacobian_is_current = d.flag()?;
-                        Solver::Bdf(b)
-                    }
-                    _ => return Err("the serialized state has an unknown solver"),
-                };
+                let solver = Solver::restore(d)?;
                 let stats = Stats {
                     accepted_steps: d.u64()?,
                     rejected_steps: d.u64()?,

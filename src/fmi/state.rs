@@ -13,11 +13,12 @@
 //!
 //! The payload is a fixed sequence of f64 (IEEE-754 bits), u64, i64 and u8
 //! fields written by [`Encoder`] and read back by [`Decoder`], in the order of
-//! each FMU's encoder. A blob from another FMU, another layout version, or
+//! each FMU's encoder (an integrator writes its own part through the [`Sink`] and
+//! [`Source`] the codec implements). A blob from another FMU, another layout version, or
 //! one truncated or altered anywhere is refused.
 
-use crate::bearing::dynamics::Jacobian;
 use crate::bearing::{BearingParams, Inputs, State};
+use crate::solver::{RestoreError, Sink, Source};
 
 use super::variables::{Causality, VariableInfo};
 
@@ -25,7 +26,7 @@ const MAGIC: &[u8; 8] = b"SABBFMU2";
 /// Bump when the payload layout changes. (The bearing parameters' part follows each
 /// FMU's variable table, so a new parameter needs no bump: a blob of the old table
 /// comes with the old GUID and is refused by that.)
-pub const LAYOUT_VERSION: u32 = 4;
+pub const LAYOUT_VERSION: u32 = 5;
 
 /// The bearing parameters among the parameters of `table`, in its order: the part of
 /// both FMUs' states that holds them, so that a parameter added to the table is saved
@@ -77,10 +78,6 @@ impl Encoder {
     pub(crate) fn state(&mut self, v: &State) {
         v.iter().for_each(|x| self.f64(*x));
     }
-    /// Column by column.
-    pub(crate) fn jacobian(&mut self, j: &Jacobian) {
-        j.iter().for_each(|x| self.f64(*x));
-    }
     pub(crate) fn optional(&mut self, v: Option<f64>) {
         self.u8(v.is_some() as u8);
         self.f64(v.unwrap_or(0.0));
@@ -88,6 +85,25 @@ impl Encoder {
     pub(crate) fn inputs(&mut self, u: &Inputs) {
         self.vector3(&u.force);
         self.f64(u.omega_s);
+    }
+}
+
+/// An integrator's numbers as f64, its counts as u64.
+impl Sink for Encoder {
+    fn number(&mut self, x: f64) {
+        self.f64(x);
+    }
+    fn count(&mut self, n: u64) {
+        self.u64(n);
+    }
+}
+
+impl Source for Decoder<'_> {
+    fn number(&mut self) -> Result<f64, RestoreError> {
+        self.f64()
+    }
+    fn count(&mut self) -> Result<u64, RestoreError> {
+        self.u64()
     }
 }
 
@@ -179,22 +195,6 @@ impl<'a> Decoder<'a> {
             *x = self.f64()?;
         }
         Ok(s)
-    }
-    /// Column by column, as [`Encoder::jacobian`] writes it.
-    pub(crate) fn jacobian(&mut self) -> Result<Jacobian, DecodeError> {
-        let mut j = Jacobian::zeros();
-        for x in j.iter_mut() {
-            *x = self.f64()?;
-        }
-        Ok(j)
-    }
-    /// A u8 that must be 0 or 1.
-    pub(crate) fn flag(&mut self) -> Result<bool, DecodeError> {
-        match self.u8()? {
-            0 => Ok(false),
-            1 => Ok(true),
-            _ => Err("a flag in the serialized state is neither 0 nor 1"),
-        }
     }
     pub(crate) fn optional(&mut self) -> Result<Option<f64>, DecodeError> {
         let present = self.u8()?;

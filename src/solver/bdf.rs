@@ -1,12 +1,12 @@
 //! Variable-order (1–5), variable-step BDF in the NDF form of Shampine & Reichelt
 //! (MATLAB's ode15s, SciPy's `BDF`): the history is a table of backward
 //! differences, each step solves its implicit equation by a simplified Newton
-//! iteration with a Jacobian kept over many steps, and order and step follow the
+//! iteration with a Matrix<N> kept over many steps, and order and step follow the
 //! error estimates of the neighbouring orders.
 //!
 //! Why a second stiff method: a BDF step costs one or two right-hand sides and
-//! reuses its Jacobian over many steps, where a step of the default Rosenbrock
-//! method costs six right-hand sides and a fresh Jacobian. Against the classical
+//! reuses its Matrix<N> over many steps, where a step of the default Rosenbrock
+//! method costs six right-hand sides and a fresh Matrix<N>. Against the classical
 //! RODAS4 that made it about twice as fast on the overdamped benchmark cases;
 //! against RODAS4P, which keeps its order on the stiff components, it is slower on
 //! every case for the same acceleration error (it needs a 10× tighter tolerance;
@@ -15,8 +15,12 @@
 //!
 //! Everything is fixed-size: no allocation in a step.
 
-use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, SwitchLanding, MAX_STEPS_PER_CALL, MIN_STEP};
-use crate::bearing::dynamics::{Jacobian, State, N_STATES};
+use nalgebra::Const;
+
+use super::{
+    Factorizable, Integrator, Matrix, OdeProblem, RestoreError, ShiftedJacobian, Sink, SolverError, Source, Stats,
+    SwitchLanding, Vector, MAX_STEPS_PER_CALL, MIN_STEP,
+};
 
 pub const MAX_ORDER: usize = 5;
 const NEWTON_MAXITER: usize = 4;
@@ -44,35 +48,78 @@ fn error_constant(k: usize) -> f64 {
 
 /// BDF/NDF with error-per-step control in a weighted RMS norm.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Bdf {
-    pub rtol: f64,
-    pub atol: State,
-    pub max_step: f64,
+pub struct Bdf<const N: usize> {
+    rtol: f64,
+    atol: Vector<N>,
+    max_step: f64,
     /// Backward differences of the solution, scaled to the step `h`; row 0 is the
     /// current state. Empty (order 0) before the first step.
-    pub differences: [State; ROWS],
-    pub order: usize,
-    pub h: f64,
-    pub equal_steps: usize,
-    /// The Jacobian the Newton iteration uses, and whether it was evaluated at the
+    differences: [Vector<N>; ROWS],
+    order: usize,
+    h: f64,
+    equal_steps: usize,
+    /// The Matrix<N> the Newton iteration uses, and whether it was evaluated at the
     /// current step (a failing iteration then cannot be blamed on an old one).
-    pub jacobian: Jacobian,
-    pub jacobian_is_current: bool,
+    jacobian: Matrix<N>,
+    jacobian_is_current: bool,
 }
 
-impl Bdf {
-    pub fn new(rtol: f64, nominal: State) -> Self {
+impl<const N: usize> Bdf<N> {
+    pub fn new(rtol: f64, nominal: Vector<N>) -> Self {
         Self {
             rtol,
             atol: nominal * rtol,
             max_step: f64::INFINITY,
-            differences: [State::zeros(); ROWS],
+            differences: [Vector::<N>::zeros(); ROWS],
             order: 0,
             h: 0.0,
             equal_steps: 0,
-            jacobian: Jacobian::zeros(),
+            jacobian: Matrix::<N>::zeros(),
             jacobian_is_current: false,
         }
+    }
+
+    /// The order of the next step; 0 when the history was dropped (it starts again).
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The same integrator, with steps no longer than `max_step` (s).
+    pub fn with_max_step(self, max_step: f64) -> Self {
+        Self { max_step, ..self }
+    }
+
+    /// Writes everything the integrator carries from one call to the next.
+    pub fn save(&self, out: &mut dyn Sink) {
+        out.number(self.rtol);
+        out.numbers(self.atol.as_slice());
+        out.number(self.max_step);
+        for row in &self.differences {
+            out.numbers(row.as_slice());
+        }
+        out.count(self.order as u64);
+        out.number(self.h);
+        out.count(self.equal_steps as u64);
+        out.numbers(self.jacobian.as_slice());
+        out.count(self.jacobian_is_current as u64);
+    }
+
+    /// Reads what [`Bdf::save`] wrote, refusing an order it cannot have.
+    pub fn restore(from: &mut dyn Source) -> Result<Self, RestoreError> {
+        let rtol = from.number()?;
+        let atol = super::read_vector(from)?;
+        let max_step = from.number()?;
+        let mut differences = [Vector::<N>::zeros(); ROWS];
+        for row in differences.iter_mut() {
+            *row = super::read_vector(from)?;
+        }
+        let order = usize::try_from(from.count()?).ok().filter(|&k| k <= MAX_ORDER);
+        let order = order.ok_or("the saved BDF order is out of range")?;
+        let h = from.number()?;
+        let equal_steps = usize::try_from(from.count()?).map_err(|_| "the saved BDF step count is out of range")?;
+        let jacobian = super::read_matrix(from)?;
+        let jacobian_is_current = super::read_flag(from)?;
+        Ok(Self { rtol, atol, max_step, differences, order, h, equal_steps, jacobian, jacobian_is_current })
     }
 
     /// Drops the history: the next step starts again at order one (with the step it
@@ -81,8 +128,8 @@ impl Bdf {
         self.order = 0;
     }
 
-    fn norm(v: &State, scale: &State) -> f64 {
-        (v.component_div(scale).norm_squared() / N_STATES as f64).sqrt()
+    fn norm(v: &Vector<N>, scale: &Vector<N>) -> f64 {
+        (v.component_div(scale).norm_squared() / N as f64).sqrt()
     }
 
     /// Rescales the difference table from step h to factor·h (SciPy's `change_D`).
@@ -98,12 +145,12 @@ impl Bdf {
         }
         let old = self.differences;
         for j in 0..=order {
-            self.differences[j] = (0..=order).fold(State::zeros(), |acc, i| acc + ru[i][j] * old[i]);
+            self.differences[j] = (0..=order).fold(Vector::<N>::zeros(), |acc, i| acc + ru[i][j] * old[i]);
         }
         self.h *= factor;
     }
 
-    fn start<P: OdeProblem>(&mut self, problem: &P, t: f64, y: &State, t_end: f64, stats: &mut Stats) {
+    fn start<P: OdeProblem<N>>(&mut self, problem: &P, t: f64, y: &Vector<N>, t_end: f64, stats: &mut Stats) {
         let lin = problem.linearize(t, y);
         stats.jacobian_evaluations += 1;
         stats.rhs_evaluations += 1;
@@ -123,7 +170,7 @@ impl Bdf {
             }
         };
         let h = h0.min(self.max_step).min(t_end - t).max(MIN_STEP);
-        self.differences = [State::zeros(); ROWS];
+        self.differences = [Vector::<N>::zeros(); ROWS];
         self.differences[0] = *y;
         self.differences[1] = f * h;
         self.order = 1;
@@ -154,10 +201,10 @@ fn step_change_matrix(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_O
     m
 }
 
-impl Bdf {
+impl<const N: usize> Bdf<N> {
     /// The backward differences after an accepted step with Newton correction
     /// `correction` to `y_new`.
-    fn update_differences(&mut self, correction: &State, y_new: &State) {
+    fn update_differences(&mut self, correction: &Vector<N>, y_new: &Vector<N>) {
         let order = self.order;
         let d = &mut self.differences;
         d[order + 2] = correction - d[order + 1];
@@ -173,7 +220,7 @@ impl Bdf {
     /// After order + 1 equal steps: the order (one down, the same, one up) whose error
     /// estimate allows the largest next step, and that step (Shampine & Reichelt's NDF
     /// rule, as in SciPy's BDF).
-    fn choose_order_and_step(&mut self, error_norm: f64, safety: f64, y_new: &State) {
+    fn choose_order_and_step(&mut self, error_norm: f64, safety: f64, y_new: &Vector<N>) {
         let order = self.order;
         let d = &self.differences;
         let scale = self.atol + y_new.abs() * self.rtol;
@@ -206,12 +253,15 @@ impl Bdf {
     }
 }
 
-impl Integrator for Bdf {
-    fn integrate<P: OdeProblem>(
+impl<const N: usize> Integrator<N> for Bdf<N>
+where
+    Const<N>: Factorizable,
+{
+    fn integrate<P: OdeProblem<N>>(
         &mut self,
         problem: &P,
         t: &mut f64,
-        y: &mut State,
+        y: &mut Vector<N>,
         t_end: f64,
         stats: &mut Stats,
     ) -> Result<(), SolverError> {
@@ -226,7 +276,7 @@ impl Integrator for Bdf {
         let newton_tol = (10.0 * f64::EPSILON / self.rtol).max(0.03f64.min(self.rtol.sqrt()));
         let mut steps = 0u64;
         // The factorization of I − c·J for the current c, kept while neither changes.
-        let mut lu: Option<(f64, ShiftedJacobian)> = None;
+        let mut lu: Option<(f64, ShiftedJacobian<N>)> = None;
         let mut landing = SwitchLanding::default();
         while *t < t_end {
             if steps >= MAX_STEPS_PER_CALL {
@@ -234,7 +284,7 @@ impl Integrator for Bdf {
             }
             steps += 1;
             // No history (first step, inputs that jumped, a switch just passed): start
-            // again at order 1 with a fresh Jacobian.
+            // again at order 1 with a fresh Matrix<N>.
             if self.order == 0 {
                 self.start(problem, *t, y, t_end, stats);
                 lu = None;
@@ -263,9 +313,9 @@ impl Integrator for Bdf {
                 let t_new = if h == remaining { t_end } else { *t + h };
                 let order = self.order;
                 let d = &self.differences;
-                let y_predict = (0..=order).fold(State::zeros(), |acc, i| acc + d[i]);
+                let y_predict = (0..=order).fold(Vector::<N>::zeros(), |acc, i| acc + d[i]);
                 let scale = self.atol + y_predict.abs() * self.rtol;
-                let psi = (1..=order).fold(State::zeros(), |acc, i| acc + gamma(i) * d[i]) / alpha(order);
+                let psi = (1..=order).fold(Vector::<N>::zeros(), |acc, i| acc + gamma(i) * d[i]) / alpha(order);
                 let c = h / alpha(order);
                 let mut outcome = None;
                 loop {
@@ -347,19 +397,22 @@ impl Integrator for Bdf {
 /// Simplified Newton iteration for y = y_predict + d with (I − c·J)·Δ = c·f(y) − ψ − d.
 /// Returns the iterations, y and d when it converges.
 #[allow(clippy::too_many_arguments)]
-fn newton<P: OdeProblem>(
+fn newton<const N: usize, P: OdeProblem<N>>(
     problem: &P,
     t: f64,
-    y_predict: &State,
+    y_predict: &Vector<N>,
     c: f64,
-    psi: &State,
-    w: &ShiftedJacobian,
-    scale: &State,
+    psi: &Vector<N>,
+    w: &ShiftedJacobian<N>,
+    scale: &Vector<N>,
     tol: f64,
     stats: &mut Stats,
-) -> Option<(usize, State, State)> {
+) -> Option<(usize, Vector<N>, Vector<N>)>
+where
+    Const<N>: Factorizable,
+{
     let mut y = *y_predict;
-    let mut d = State::zeros();
+    let mut d = Vector::<N>::zeros();
     let mut previous: Option<f64> = None;
     for k in 0..NEWTON_MAXITER {
         let f = problem.rhs(t, &y);

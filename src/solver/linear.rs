@@ -12,23 +12,30 @@
 //!
 //! so one 3×3 inverse replaces the 7×7 factorization.
 
-use nalgebra::{Matrix3, Vector3, LU, U7};
+use nalgebra::{Const, Matrix3, Vector3, LU};
 
-use crate::bearing::dynamics::{Jacobian, State};
+use super::{Factorizable, Matrix, Vector};
 
 /// What ∂f/∂y always looks like.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JacobianShape {
     /// No known structure.
     General,
-    /// y = (q, v, θ), q, v ∈ ℝ³: the rows of q are (0, I, 0) and the row of θ is zero.
+    /// y = (q, v, θ), q, v ∈ ℝ³ (N = 7): the rows of q are (0, I, 0) and the row of θ is
+    /// zero. For another N the general factorization is used.
     SecondOrderWithClock,
 }
 
+/// The dimension of [`JacobianShape::SecondOrderWithClock`].
+const SECOND_ORDER_WITH_CLOCK: usize = 7;
+
 /// W = α·I − J, factorized once per step and solved once per stage.
 #[derive(Clone, Debug)]
-pub enum ShiftedJacobian {
-    General(LU<f64, U7, U7>),
+pub enum ShiftedJacobian<const N: usize>
+where
+    Const<N>: Factorizable,
+{
+    General(LU<f64, Const<N>, Const<N>>),
     SecondOrderWithClock {
         /// 1/α.
         inv_alpha: f64,
@@ -42,11 +49,13 @@ pub enum ShiftedJacobian {
     },
 }
 
-impl ShiftedJacobian {
-    pub fn new(alpha: f64, j: &Jacobian, shape: JacobianShape) -> Self {
+impl<const N: usize> ShiftedJacobian<N>
+where
+    Const<N>: Factorizable,
+{
+    pub fn new(alpha: f64, j: &Matrix<N>, shape: JacobianShape) -> Self {
         match shape {
-            JacobianShape::General => ShiftedJacobian::General((Jacobian::identity() * alpha - j).lu()),
-            JacobianShape::SecondOrderWithClock => {
+            JacobianShape::SecondOrderWithClock if N == SECOND_ORDER_WITH_CLOCK => {
                 debug_assert!(has_second_order_shape(j), "Jacobian without the shape it claims: {j}");
                 let a: Matrix3<f64> = j.fixed_view::<3, 3>(3, 0).into_owned();
                 let b: Matrix3<f64> = j.fixed_view::<3, 3>(3, 3).into_owned();
@@ -55,12 +64,13 @@ impl ShiftedJacobian {
                 let schur_inverse = (Matrix3::identity() * alpha - b - a / alpha).try_inverse();
                 ShiftedJacobian::SecondOrderWithClock { inv_alpha: 1.0 / alpha, a, c, schur_inverse }
             }
+            _ => ShiftedJacobian::General((Matrix::<N>::identity() * alpha - j).lu()),
         }
     }
 
     /// x with W·x = r; `None` when W is singular.
     #[inline]
-    pub fn solve(&self, r: &State) -> Option<State> {
+    pub fn solve(&self, r: &Vector<N>) -> Option<Vector<N>> {
         match self {
             ShiftedJacobian::General(lu) => lu.solve(r),
             ShiftedJacobian::SecondOrderWithClock { inv_alpha, a, c, schur_inverse } => {
@@ -70,20 +80,28 @@ impl ShiftedJacobian {
                 let x_theta = r[6] * inv_alpha;
                 let x_v = schur_inverse * (r_v + c * x_theta + a * (r_q * *inv_alpha));
                 let x_q = (r_q + x_v) * *inv_alpha;
-                Some(State::from_column_slice(&[x_q.x, x_q.y, x_q.z, x_v.x, x_v.y, x_v.z, x_theta]))
+                // N is 7 here (see `new`).
+                let mut x = Vector::<N>::zeros();
+                x.fixed_rows_mut::<3>(0).copy_from(&x_q);
+                x.fixed_rows_mut::<3>(3).copy_from(&x_v);
+                x[6] = x_theta;
+                Some(x)
             }
         }
     }
 }
 
-fn has_second_order_shape(j: &Jacobian) -> bool {
-    (0..3).all(|i| (0..7).all(|m| j[(i, m)] == if m == i + 3 { 1.0 } else { 0.0 }))
+fn has_second_order_shape<const N: usize>(j: &Matrix<N>) -> bool {
+    (0..3).all(|i| (0..N).all(|m| j[(i, m)] == if m == i + 3 { 1.0 } else { 0.0 }))
         && j.row(6).iter().all(|&x| x == 0.0)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    type State = Vector<7>;
+    type Jacobian = Matrix<7>;
 
     fn second_order_jacobian(seed: u64) -> Jacobian {
         let mut j = Jacobian::zeros();

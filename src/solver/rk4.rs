@@ -1,7 +1,6 @@
 //! The classical fourth-order Runge–Kutta method at a fixed step (the paper's choice).
 
-use super::{Integrator, OdeProblem, SolverError, Stats, MAX_STEPS_PER_CALL};
-use crate::bearing::dynamics::State;
+use super::{Integrator, OdeProblem, RestoreError, Sink, SolverError, Source, Stats, Vector, MAX_STEPS_PER_CALL};
 
 /// Classical RK4. Each call splits [t, t_end] into the fewest equal steps no longer than `step`.
 #[derive(Clone, Debug, PartialEq)]
@@ -10,12 +9,24 @@ pub struct Rk4 {
     pub step: f64,
 }
 
-impl Integrator for Rk4 {
-    fn integrate<P: OdeProblem>(
+impl Rk4 {
+    /// Writes its step (it carries nothing else).
+    pub fn save(&self, out: &mut dyn Sink) {
+        out.number(self.step);
+    }
+
+    /// Reads what [`Rk4::save`] wrote.
+    pub fn restore(from: &mut dyn Source) -> Result<Self, RestoreError> {
+        Ok(Self { step: from.number()? })
+    }
+}
+
+impl<const N: usize> Integrator<N> for Rk4 {
+    fn integrate<P: OdeProblem<N>>(
         &mut self,
         problem: &P,
         t: &mut f64,
-        y: &mut State,
+        y: &mut Vector<N>,
         t_end: f64,
         stats: &mut Stats,
     ) -> Result<(), SolverError> {

@@ -30,8 +30,12 @@
 //! cases: the worst acceleration error fell from 1.0e-2 to 2.6e-3 of its
 //! standard deviation).
 
-use super::{Integrator, OdeProblem, ShiftedJacobian, SolverError, Stats, SwitchLanding, MAX_STEPS_PER_CALL, MIN_STEP};
-use crate::bearing::dynamics::{Jacobian, Linearization, State, N_STATES};
+use nalgebra::Const;
+
+use super::{
+    Factorizable, Integrator, Linearization, Matrix, OdeProblem, RestoreError, ShiftedJacobian, Sink, SolverError,
+    Source, Stats, SwitchLanding, Vector, MAX_STEPS_PER_CALL, MIN_STEP,
+};
 
 /// The coefficients of an s-stage Rosenbrock method in transformed form.
 pub struct Tableau<const S: usize> {
@@ -264,36 +268,36 @@ const MAX_FACTOR: f64 = 6.0;
 
 /// RODAS4P with error-per-step control in a weighted RMS norm.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Rosenbrock {
+pub struct Rosenbrock<const N: usize> {
     /// Relative tolerance.
-    pub rtol: f64,
+    rtol: f64,
     /// Absolute tolerance per state component.
-    pub atol: State,
+    atol: Vector<N>,
     /// Largest step (s).
-    pub max_step: f64,
+    max_step: f64,
     /// The step the controller proposes next; 0 before the first step.
-    pub next_step: f64,
+    next_step: f64,
     /// Size and error norm of the last accepted step (Gustafsson's predictive controller);
     /// 0 before the first one.
-    pub accepted_step: f64,
-    pub accepted_error: f64,
+    accepted_step: f64,
+    accepted_error: f64,
     /// ∂f/∂y and ∂f/∂t of the last RODAS4P step, for the W-steps; `None` before the first.
-    pub kept: Option<KeptLinearization>,
+    kept: Option<KeptLinearization<N>>,
     /// W-step chances still to pass up, and how many to pass up after the next rejection.
-    pub w_wait: u32,
-    pub w_backoff: u32,
+    w_wait: u32,
+    w_backoff: u32,
 }
 
 /// The part of a linearization a W-step reuses.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KeptLinearization {
-    pub dfdy: Jacobian,
-    pub dfdt: State,
+struct KeptLinearization<const N: usize> {
+    dfdy: Matrix<N>,
+    dfdt: Vector<N>,
 }
 
-impl Rosenbrock {
+impl<const N: usize> Rosenbrock<N> {
     /// Tolerance `rtol`, and absolute tolerance `rtol·nominal` per component.
-    pub fn new(rtol: f64, nominal: State) -> Self {
+    pub fn new(rtol: f64, nominal: Vector<N>) -> Self {
         Self {
             rtol,
             atol: nominal * rtol,
@@ -307,33 +311,81 @@ impl Rosenbrock {
         }
     }
 
-    fn error_norm(&self, y: &State, y_new: &State, err: &State) -> f64 {
+    /// The same integrator, with steps no longer than `max_step` (s).
+    pub fn with_max_step(self, max_step: f64) -> Self {
+        Self { max_step, ..self }
+    }
+
+    /// Writes everything the integrator carries from one call to the next.
+    pub fn save(&self, out: &mut dyn Sink) {
+        out.number(self.rtol);
+        out.numbers(self.atol.as_slice());
+        for x in [self.max_step, self.next_step, self.accepted_step, self.accepted_error] {
+            out.number(x);
+        }
+        match &self.kept {
+            None => out.count(0),
+            Some(kept) => {
+                out.count(1);
+                out.numbers(kept.dfdy.as_slice());
+                out.numbers(kept.dfdt.as_slice());
+            }
+        }
+        out.count(self.w_wait as u64);
+        out.count(self.w_backoff as u64);
+    }
+
+    /// Reads what [`Rosenbrock::save`] wrote.
+    pub fn restore(from: &mut dyn Source) -> Result<Self, RestoreError> {
+        let count = |from: &mut dyn Source| {
+            u32::try_from(from.count()?).map_err(|_| "a W-step count of the saved integrator is out of range")
+        };
+        Ok(Self {
+            rtol: from.number()?,
+            atol: super::read_vector(from)?,
+            max_step: from.number()?,
+            next_step: from.number()?,
+            accepted_step: from.number()?,
+            accepted_error: from.number()?,
+            kept: match super::read_flag(from)? {
+                false => None,
+                true => Some(KeptLinearization { dfdy: super::read_matrix(from)?, dfdt: super::read_vector(from)? }),
+            },
+            w_wait: count(from)?,
+            w_backoff: count(from)?,
+        })
+    }
+
+    fn error_norm(&self, y: &Vector<N>, y_new: &Vector<N>, err: &Vector<N>) -> f64 {
         let mut sum = 0.0;
-        for i in 0..N_STATES {
+        for i in 0..N {
             let w = self.atol[i] + self.rtol * y[i].abs().max(y_new[i].abs());
             let e = err[i] / w;
             sum += e * e;
         }
-        (sum / N_STATES as f64).sqrt()
+        (sum / N as f64).sqrt()
     }
 
     /// One attempted step of size h from (t, y), linearized at (t, y): the new state
     /// and the error estimate.
-    fn attempt<P: OdeProblem, const S: usize>(
+    fn attempt<P: OdeProblem<N>, const S: usize>(
         tableau: &Tableau<S>,
         problem: &P,
         t: f64,
-        y: &State,
+        y: &Vector<N>,
         h: f64,
-        lin: &Linearization,
+        lin: &Linearization<N>,
         stats: &mut Stats,
-    ) -> Option<(State, [State; S])> {
+    ) -> Option<(Vector<N>, [Vector<N>; S])>
+    where
+        Const<N>: Factorizable,
+    {
         let w = ShiftedJacobian::new(1.0 / (h * tableau.gamma), &lin.dfdy, problem.jacobian_shape());
-        let mut k = [State::zeros(); S];
+        let mut k = [Vector::<N>::zeros(); S];
         let inv_h = 1.0 / h;
         for i in 0..S {
             let mut yi = *y;
-            let mut rhs_extra = State::zeros();
+            let mut rhs_extra = Vector::<N>::zeros();
             for j in 0..i {
                 yi += tableau.a[i][j] * k[j];
                 rhs_extra += (tableau.c[i][j] * inv_h) * k[j];
@@ -358,12 +410,22 @@ impl Rosenbrock {
     /// A W-step (see [`ROS34PW2`]) of size h from (t, y) with the kept linearization:
     /// the new state if the step is finite, within the tolerance and free of switches,
     /// `None` (counted as rejected) if not.
-    fn w_step<P: OdeProblem>(&self, problem: &P, t: f64, y: &State, h: f64, stats: &mut Stats) -> Option<State> {
+    fn w_step<P: OdeProblem<N>>(
+        &self,
+        problem: &P,
+        t: f64,
+        y: &Vector<N>,
+        h: f64,
+        stats: &mut Stats,
+    ) -> Option<Vector<N>>
+    where
+        Const<N>: Factorizable,
+    {
         let kept = self.kept.as_ref()?;
         stats.rhs_evaluations += 1;
         let lin = Linearization { f: problem.rhs(t, y), dfdy: kept.dfdy, dfdt: kept.dfdt };
         let accepted = Self::attempt(&ROS34PW2.tableau, problem, t, y, h, &lin, stats).filter(|(y_new, k)| {
-            let mut err = State::zeros();
+            let mut err = Vector::<N>::zeros();
             for (e, k) in ROS34PW2.error.iter().zip(k) {
                 err += *e * k;
             }
@@ -379,12 +441,15 @@ impl Rosenbrock {
     }
 }
 
-impl Integrator for Rosenbrock {
-    fn integrate<P: OdeProblem>(
+impl<const N: usize> Integrator<N> for Rosenbrock<N>
+where
+    Const<N>: Factorizable,
+{
+    fn integrate<P: OdeProblem<N>>(
         &mut self,
         problem: &P,
         t: &mut f64,
-        y: &mut State,
+        y: &mut Vector<N>,
         t_end: f64,
         stats: &mut Stats,
     ) -> Result<(), SolverError> {
@@ -397,7 +462,7 @@ impl Integrator for Rosenbrock {
         // must not be stretched back to t_end, or the same step is tried again.
         let mut retrying = false;
         let mut landing = SwitchLanding::default();
-        let mut linearization: Option<Linearization> = None;
+        let mut linearization: Option<Linearization<N>> = None;
         while *t < t_end {
             let remaining = t_end - *t;
             let planned = self.next_step.min(self.max_step);
@@ -518,7 +583,7 @@ mod tests {
 
     /// Error at t = 0.4 of `tableau` in fixed steps h on `problem`, component 0,
     /// against `exact`.
-    fn fixed_step_error<P: OdeProblem, const S: usize>(
+    fn fixed_step_error<P: OdeProblem<7>, const S: usize>(
         tableau: &Tableau<S>,
         problem: &P,
         y0: State,
@@ -562,11 +627,11 @@ mod tests {
         scale: f64,
     }
 
-    impl<P: OdeProblem> OdeProblem for WrongJacobian<'_, P> {
+    impl<P: OdeProblem<7>> OdeProblem<7> for WrongJacobian<'_, P> {
         fn rhs(&self, t: f64, y: &State) -> State {
             self.problem.rhs(t, y)
         }
-        fn linearize(&self, t: f64, y: &State) -> Linearization {
+        fn linearize(&self, t: f64, y: &State) -> Linearization<7> {
             let lin = self.problem.linearize(t, y);
             Linearization { dfdy: lin.dfdy * self.scale, ..lin }
         }
@@ -656,15 +721,15 @@ mod tests {
         lambda: f64,
     }
 
-    impl OdeProblem for ProtheroRobinson {
+    impl OdeProblem<7> for ProtheroRobinson {
         fn rhs(&self, _t: f64, y: &State) -> State {
             let mut d = State::zeros();
             d[0] = self.lambda * (y[0] - y[6].sin()) + y[6].cos();
             d[6] = 1.0;
             d
         }
-        fn linearize(&self, t: f64, y: &State) -> Linearization {
-            let mut j = crate::bearing::dynamics::Jacobian::zeros();
+        fn linearize(&self, t: f64, y: &State) -> Linearization<7> {
+            let mut j = Jacobian::zeros();
             j[(0, 0)] = self.lambda;
             j[(0, 6)] = -self.lambda * y[6].cos() - y[6].sin();
             Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
@@ -700,16 +765,16 @@ mod tests {
         checked: std::cell::RefCell<Vec<(f64, f64)>>,
     }
 
-    impl OdeProblem for Kink {
+    impl OdeProblem<7> for Kink {
         fn rhs(&self, _t: f64, y: &State) -> State {
             let mut d = State::zeros();
             d[0] = (y[6] - self.t_k).max(0.0).sqrt();
             d[6] = 1.0;
             d
         }
-        fn linearize(&self, t: f64, y: &State) -> Linearization {
+        fn linearize(&self, t: f64, y: &State) -> Linearization<7> {
             self.starts.borrow_mut().push(t);
-            let mut j = crate::bearing::dynamics::Jacobian::zeros();
+            let mut j = Jacobian::zeros();
             if y[6] > self.t_k {
                 j[(0, 6)] = 0.5 / (y[6] - self.t_k).sqrt();
             }

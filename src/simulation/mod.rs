@@ -6,9 +6,16 @@ use std::fmt;
 use nalgebra::Vector3;
 
 use crate::bearing::contact::Angles;
-use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity};
+use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity, N_STATES};
 use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, SpallProfile, State};
-use crate::solver::{Bdf, BearingProblem, Integrator, ProblemCache, Rk4, Rosenbrock, Solver, SolverError, Stats};
+use crate::solver::{Bdf, Integrator, Rk4, Rosenbrock, SolverError, Stats};
+
+mod problem;
+
+pub use problem::{BearingProblem, ProblemCache};
+
+/// The integrators, on the bearing's state.
+pub type Solver = crate::solver::Solver<N_STATES>;
 
 /// Default relative tolerance of the adaptive integrator.
 pub const DEFAULT_TOLERANCE: f64 = 1e-7;
@@ -48,15 +55,11 @@ impl SolverSettings {
     pub fn build(self, params: &BearingParams) -> Solver {
         match self {
             SolverSettings::Adaptive { tolerance, max_step } => {
-                let mut s = Rosenbrock::new(tolerance, nominal_state(params));
-                s.max_step = max_step;
-                Solver::Rosenbrock(s)
+                Solver::Rosenbrock(Rosenbrock::new(tolerance, nominal_state(params)).with_max_step(max_step))
             }
             SolverSettings::FixedRk4 { step } => Solver::Rk4(Rk4 { step }),
             SolverSettings::Bdf { tolerance, max_step } => {
-                let mut s = Bdf::new(tolerance, nominal_state(params));
-                s.max_step = max_step;
-                Solver::Bdf(s)
+                Solver::Bdf(Bdf::new(tolerance, nominal_state(params)).with_max_step(max_step))
             }
         }
     }
