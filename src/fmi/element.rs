@@ -43,8 +43,27 @@ pub struct ElementState {
     pub last_successful_time: f64,
 }
 
-/// What the element computes at the current inputs, kept until they change: the forces
-/// always, the derivatives and the contact summary when an output needs them.
+/// The bearing of the current parameters, and what it computed at the last journal
+/// position, velocity and shaft angle asked about.
+struct Model {
+    bearing: Bearing,
+    evaluated: Option<(Key, Evaluated)>,
+}
+
+/// (δ, v, θ_s) bit for bit: what an evaluation depends on besides the parameters.
+type Key = [u64; 7];
+
+fn key(q: &Vector3<f64>, v: &Vector3<f64>, theta: f64) -> Key {
+    let mut k = [0; 7];
+    for (slot, x) in k.iter_mut().zip(q.iter().chain(v.iter()).chain([&theta])) {
+        *slot = x.to_bits();
+    }
+    k
+}
+
+/// What the element computes at one (δ, v, θ_s): the forces always, the derivatives and
+/// the contact summary when an output needs them. A new key is a new evaluation, so
+/// nothing has to be forgotten by hand.
 #[derive(Clone, Copy, Debug)]
 struct Evaluated {
     force: ElementForce,
@@ -63,8 +82,7 @@ pub struct ElementInstance {
     time: f64,
     theta_s: f64,
     /// Built from the parameters when first needed after they change.
-    bearing: Option<Bearing>,
-    evaluated: Option<Evaluated>,
+    model: Option<Model>,
     #[cfg(feature = "panic-injection")]
     panic_in_next_step: bool,
 }
@@ -95,8 +113,7 @@ impl ElementInstance {
             inputs: Self::start_inputs(),
             rates: [0.0; INPUTS],
             time: 0.0,
-            bearing: None,
-            evaluated: None,
+            model: None,
             #[cfg(feature = "panic-injection")]
             panic_in_next_step: false,
         };
@@ -116,8 +133,24 @@ impl ElementInstance {
         guarded(self, function, allowed, body)
     }
 
+    fn model(&mut self) -> &mut Model {
+        self.model.get_or_insert_with(|| Model { bearing: Bearing::new(self.params.clone()), evaluated: None })
+    }
+
     fn bearing(&mut self) -> &Bearing {
-        self.bearing.get_or_insert_with(|| Bearing::new(self.params.clone()))
+        &self.model().bearing
+    }
+
+    /// The model and the key of the current (δ, v, θ_s), with the model's evaluation
+    /// dropped if it was made at another.
+    fn model_at_current_key(&mut self) -> (&mut Model, Key, Vector3<f64>, Vector3<f64>, f64) {
+        let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
+        let k = key(&q, &v, theta);
+        let model = self.model();
+        if model.evaluated.as_ref().is_some_and(|(held, _)| *held != k) {
+            model.evaluated = None;
+        }
+        (model, k, q, v, theta)
     }
 
     /// θ_s now: θ0_s until initialization ends.
@@ -128,17 +161,13 @@ impl ElementInstance {
         }
     }
 
-    fn forget_outputs(&mut self) {
-        self.evaluated = None;
-    }
-
     fn evaluated(&mut self) -> &mut Evaluated {
-        if self.evaluated.is_none() {
-            let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
-            let force = self.bearing().element_force(&q, &v, theta);
-            self.evaluated = Some(Evaluated { force, derivatives: None, summary: None });
+        let (model, k, q, v, theta) = self.model_at_current_key();
+        if model.evaluated.is_none() {
+            let force = model.bearing.element_force(&q, &v, theta);
+            model.evaluated = Some((k, Evaluated { force, derivatives: None, summary: None }));
         }
-        self.evaluated.as_mut().expect("just evaluated")
+        &mut model.evaluated.as_mut().expect("just evaluated").1
     }
 
     /// The forces with their derivatives. When the forces were not evaluated yet, they are
@@ -146,12 +175,13 @@ impl ElementInstance {
     /// (a unit test of bearing::element holds it to that), so no output depends on the
     /// order of the calls.
     fn derivatives(&mut self) -> &ElementForces {
-        if self.evaluated.as_ref().is_some_and(|e| e.derivatives.is_some()) {
-            return self.evaluated.as_ref().and_then(|e| e.derivatives.as_ref()).expect("just checked");
+        let (model, k, q, v, theta) = self.model_at_current_key();
+        if model.evaluated.as_ref().is_some_and(|(_, e)| e.derivatives.is_some()) {
+            return model.evaluated.as_ref().and_then(|(_, e)| e.derivatives.as_ref()).expect("just checked");
         }
-        let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
-        let d = self.bearing().element_forces(&q, &v, theta);
-        let e = self.evaluated.get_or_insert(Evaluated { force: d.force(), derivatives: None, summary: None });
+        let d = model.bearing.element_forces(&q, &v, theta);
+        let fresh = Evaluated { force: d.force(), derivatives: None, summary: None };
+        let (_, e) = model.evaluated.get_or_insert((k, fresh));
         e.derivatives.insert(d)
     }
 
@@ -390,13 +420,9 @@ impl Variables for ElementInstance {
                 physics_refuses(p, v.name)?;
             }
         }
-        let parameters_changed = params.is_some();
         if let Some(p) = params {
-            self.bearing = None;
+            self.model = None;
             self.params = p;
-        }
-        if parameters_changed || inputs != self.inputs {
-            self.forget_outputs();
         }
         (self.inputs, self.rates) = (inputs, rates);
         Ok(Status::Ok)
@@ -421,7 +447,6 @@ impl FmuInstance for ElementInstance {
     fn enter_initialization_mode(&mut self) -> Status {
         self.call("fmi2EnterInitializationMode", mask::ENTER_INITIALIZATION_MODE, |s| {
             s.core.phase = Phase::InitializationMode;
-            s.forget_outputs();
             Ok(Status::Ok)
         })
     }
@@ -436,7 +461,6 @@ impl FmuInstance for ElementInstance {
             s.core.phase = Phase::StepComplete;
             s.core.last_successful_time = s.start_time;
             s.core.last_step_status = Status::Ok;
-            s.forget_outputs();
             Ok(Status::Ok)
         })
     }
@@ -448,8 +472,7 @@ impl FmuInstance for ElementInstance {
             s.theta_s = s.params.theta0_s;
             (s.start_time, s.stop_time, s.time) = (0.0, None, 0.0);
             (s.inputs, s.rates) = (Self::start_inputs(), [0.0; INPUTS]);
-            s.bearing = None;
-            s.forget_outputs();
+            s.model = None;
             s.core.last_successful_time = 0.0;
             s.core.last_step_status = Status::Ok;
             s.core.log_event("fmi2Reset: back to the instantiated state with start values");
@@ -533,7 +556,6 @@ impl FmuInstance for ElementInstance {
             (s.theta_s, s.inputs, s.time) = (theta, inputs, t_end);
             s.core.last_successful_time = t_end;
             s.core.last_step_status = Status::Ok;
-            s.forget_outputs();
             Ok(Status::Ok)
         })
     }
@@ -549,7 +571,7 @@ impl FmuInstance for ElementInstance {
             };
             Self::check_restorable(state)?;
             if s.params != state.params {
-                s.bearing = None;
+                s.model = None;
             }
             s.core.phase = state.phase;
             s.params = state.params.clone();
@@ -558,7 +580,6 @@ impl FmuInstance for ElementInstance {
             (s.time, s.theta_s) = (state.time, state.theta_s);
             s.core.last_successful_time = state.last_successful_time;
             s.core.last_step_status = Status::Ok;
-            s.forget_outputs();
             Ok(Status::Ok)
         })
     }

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use crate::bearing::dynamics::{shaft_angle, velocity};
 use crate::bearing::{Evaluation, Inputs, State};
-use crate::simulation::{outputs_at, outputs_from, Outputs, Simulation, DEFAULT_TOLERANCE};
+use crate::simulation::{outputs_at, Outputs, Simulation, DEFAULT_TOLERANCE};
 
 use super::core::SavedState;
 use super::core::{
@@ -29,15 +29,10 @@ pub struct Instance {
     config: Config,
     inputs: Inputs,
     rates: Inputs,
+    /// The simulation of the current configuration; `None` until it is needed after a
+    /// change that invalidates it (a parameter, the experiment, the load before the
+    /// first step). It holds the outputs derived from its state, computed when asked for.
     sim: Option<Simulation>,
-    /// The simulation no longer reflects the configuration (initialization mode).
-    stale: bool,
-    /// Caches for the current state and inputs, dropped together by `forget_outputs`:
-    /// the equations of motion evaluated there (fmi2DoStep has them from its finiteness
-    /// check; most outputs need nothing else), and all outputs (the secant stiffness and
-    /// the contact summary cost four more sweeps over the balls).
-    evaluation: Option<Evaluation>,
-    outputs: Option<Outputs>,
     #[cfg(feature = "panic-injection")]
     pub panic_in_next_step: bool,
 }
@@ -50,9 +45,6 @@ impl Instance {
             inputs: Inputs::default(),
             rates: Inputs::default(),
             sim: None,
-            stale: true,
-            evaluation: None,
-            outputs: None,
             #[cfg(feature = "panic-injection")]
             panic_in_next_step: false,
         };
@@ -85,7 +77,7 @@ impl Instance {
 
     /// Builds the simulation (static equilibrium) if the configuration changed.
     fn ensure_simulation(&mut self) -> Result<(), Refusal> {
-        if !self.stale && self.sim.is_some() {
+        if self.sim.is_some() {
             return Ok(());
         }
         let settings = self.config.solver_settings();
@@ -103,8 +95,6 @@ impl Instance {
                     self.inputs.omega_s
                 );
                 self.sim = Some(sim);
-                self.stale = false;
-                self.forget_outputs();
                 self.log_event(&message);
                 Ok(())
             }
@@ -119,21 +109,13 @@ impl Instance {
     }
 
     pub fn time(&self) -> f64 {
-        match &self.sim {
-            Some(sim) if !self.stale => sim.time(),
-            _ => self.config.start_time,
-        }
+        self.sim.as_ref().map_or(self.config.start_time, Simulation::time)
     }
 
     // ------------------------------------------------------------ get and set
 
     fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
         table_variable(lookup, vr, kind)
-    }
-
-    fn forget_outputs(&mut self) {
-        self.evaluation = None;
-        self.outputs = None;
     }
 
     /// The simulation the outputs are read from, or the refusal when there is none.
@@ -144,31 +126,22 @@ impl Instance {
     /// The simulation the outputs are read from, rebuilt first if the configuration
     /// changed after instantiation.
     fn current_simulation(&mut self) -> Result<&Simulation, Refusal> {
-        if self.stale && self.core.phase != Phase::Instantiated {
+        if self.core.phase != Phase::Instantiated {
             self.ensure_simulation()?;
         }
         self.output_simulation()
     }
 
+    /// The equations of motion at the current state with the inputs the master set.
     fn current_evaluation(&mut self) -> Result<Evaluation, Refusal> {
-        if let Some(e) = self.evaluation {
-            return Ok(e);
-        }
         let inputs = self.inputs;
-        let e = self.current_simulation()?.evaluation(&inputs);
-        self.evaluation = Some(e);
-        Ok(e)
+        Ok(self.current_simulation()?.evaluation(&inputs))
     }
 
+    /// Every output at the current state with the inputs the master set.
     fn current_outputs(&mut self) -> Result<Outputs, Refusal> {
-        if let Some(o) = self.outputs {
-            return Ok(o);
-        }
-        let e = self.current_evaluation()?;
-        let sim = self.output_simulation()?;
-        let o = outputs_from(sim.bearing(), sim.state(), &self.inputs, &e);
-        self.outputs = Some(o);
-        Ok(o)
+        let inputs = self.inputs;
+        Ok(self.current_simulation()?.outputs_for(&inputs))
     }
 
     /// The outputs that need only the state and the evaluated equations of motion;
@@ -373,10 +346,7 @@ impl Variables for Instance {
             || (inputs_changed && self.core.phase == Phase::InitializationMode)
             || load_changed_before_first_step
         {
-            self.stale = true;
-        }
-        if inputs_changed || parameters_changed {
-            self.forget_outputs();
+            self.sim = None;
         }
         Ok(Status::Ok)
     }
@@ -399,7 +369,7 @@ impl FmuInstance for Instance {
             s.config.tolerance = tolerance;
             s.config.start_time = start;
             s.config.stop_time = stop;
-            s.stale = true;
+            s.sim = None;
             match warning {
                 Some(message) => {
                     s.log(Status::Warning, &message);
@@ -413,7 +383,7 @@ impl FmuInstance for Instance {
     fn enter_initialization_mode(&mut self) -> Status {
         self.call("fmi2EnterInitializationMode", mask::ENTER_INITIALIZATION_MODE, |s| {
             s.core.phase = Phase::InitializationMode;
-            s.stale = true;
+            s.sim = None;
             Ok(Status::Ok)
         })
     }
@@ -435,8 +405,6 @@ impl FmuInstance for Instance {
             s.inputs = Inputs::default();
             s.rates = Inputs::default();
             s.sim = None;
-            s.stale = true;
-            s.forget_outputs();
             s.core.last_successful_time = 0.0;
             s.core.last_step_status = Status::Ok;
             s.log_event("fmi2Reset: back to the instantiated state with start values");
@@ -481,10 +449,8 @@ impl FmuInstance for Instance {
                 panic!("panic injected by the test suite");
             }
             let t_end = check_step(s.time(), tc, h, s.config.stop_time)?;
-            if s.stale {
-                // The load changed after initialization (at_initial_equilibrium).
-                s.ensure_simulation()?;
-            }
+            // Rebuilt if the load changed after initialization (at_initial_equilibrium).
+            s.ensure_simulation()?;
             let (inputs, rates) = (s.inputs, s.rates);
             let sim = s.sim.as_mut().ok_or_else(|| refuse("the FMU was not initialized"))?;
             let before = sim.snapshot().clone();
@@ -504,8 +470,6 @@ impl FmuInstance for Instance {
                             .all(|v| v.iter().all(|x| x.is_finite()));
                     if finite {
                         s.inputs = after;
-                        s.forget_outputs();
-                        s.evaluation = Some(e);
                         None
                     } else {
                         Some(format!("the outputs at t = {t_end} are not finite"))
@@ -522,7 +486,6 @@ impl FmuInstance for Instance {
                     if let Some(sim) = s.sim.as_mut() {
                         sim.restore(&before);
                     }
-                    s.forget_outputs();
                     s.core.phase = Phase::StepFailed;
                     s.core.last_successful_time = tc;
                     s.core.last_step_status = Status::Discard;
@@ -541,7 +504,7 @@ impl FmuInstance for Instance {
     /// Captures the whole state (fmi2GetFMUstate); no heap allocation.
     fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
         guarded_with(self, "fmi2GetFMUstate", mask::FMU_STATE, |s| {
-            let simulation = if s.stale { None } else { s.sim.as_ref().map(|sim| sim.snapshot().clone()) };
+            let simulation = s.sim.as_ref().map(|sim| sim.snapshot().clone());
             let state = FmuState {
                 phase: s.core.phase,
                 config: s.config.clone(),
@@ -562,16 +525,14 @@ impl FmuInstance for Instance {
             };
             Self::check_restorable(state)?;
             match (&state.simulation, s.sim.as_mut()) {
-                (None, _) => s.stale = true,
+                (None, _) => s.sim = None,
                 (Some(snapshot), Some(sim)) if sim.bearing().params() == &state.config.params => {
                     sim.restore(snapshot);
-                    s.stale = false;
                 }
                 (Some(snapshot), _) => {
                     let sim = Simulation::from_snapshot(state.config.params.clone(), snapshot.clone())
                         .map_err(|e| refuse(format!("cannot restore the FMU state: {e}")))?;
                     s.sim = Some(sim);
-                    s.stale = false;
                 }
             }
             s.core.phase = state.phase;
@@ -580,7 +541,6 @@ impl FmuInstance for Instance {
             s.rates = state.rates;
             s.core.last_successful_time = state.last_successful_time;
             s.core.last_step_status = Status::Ok;
-            s.forget_outputs();
             Ok(Status::Ok)
         })
     }

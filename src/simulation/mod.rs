@@ -1,6 +1,7 @@
 //! A running simulation of the bearing: the physics plus an integrator plus
 //! time. The FMU wraps exactly this, so a Rust user gets the FMU's numbers.
 
+use std::cell::Cell;
 use std::fmt;
 
 use nalgebra::Vector3;
@@ -131,6 +132,42 @@ pub struct Simulation {
     pub(crate) now: Snapshot,
     /// Contact functions and angles of the states last visited, for every step to come.
     cache: ProblemCache,
+    /// What the outputs are made of, for the last state and inputs asked about.
+    derived: Derived,
+}
+
+/// The evaluation and the outputs at one state with one set of inputs, each computed
+/// when first asked for. They depend on the bearing, the state and the inputs alone: a
+/// key that differs is a miss, so nothing has to be forgotten by hand.
+#[derive(Clone, Debug, Default)]
+struct Derived {
+    evaluation: Cell<Option<(Key, Evaluation)>>,
+    outputs: Cell<Option<(Key, Outputs)>>,
+}
+
+/// A state and inputs, bit for bit (−0 is not 0, and a NaN may match itself).
+type Key = [u64; 11];
+
+fn key(y: &State, u: &Inputs) -> Key {
+    let mut k = [0; 11];
+    let numbers = y.iter().chain(u.force.iter()).chain([&u.omega_s]);
+    for (slot, x) in k.iter_mut().zip(numbers) {
+        *slot = x.to_bits();
+    }
+    k
+}
+
+/// The value cached in `cell` for (y, u), or `compute`'s, which it then holds.
+fn cached<T: Copy>(cell: &Cell<Option<(Key, T)>>, y: &State, u: &Inputs, compute: impl FnOnce() -> T) -> T {
+    let k = key(y, u);
+    match cell.get() {
+        Some((held, value)) if held == k => value,
+        _ => {
+            let value = compute();
+            cell.set(Some((k, value)));
+            value
+        }
+    }
 }
 
 impl Simulation {
@@ -154,13 +191,18 @@ impl Simulation {
             solver: settings.build(bearing.params()),
             stats: Stats::default(),
         };
-        Ok(Self { bearing, now, cache: ProblemCache::default() })
+        Ok(Self { bearing, now, cache: ProblemCache::default(), derived: Derived::default() })
     }
 
     /// Rebuilds a simulation from its parameters and a snapshot of its time-varying part.
     pub fn from_snapshot(params: BearingParams, snapshot: Snapshot) -> Result<Self, SimulationError> {
         params.validate()?;
-        Ok(Self { bearing: Bearing::new(params), now: snapshot, cache: ProblemCache::default() })
+        Ok(Self {
+            bearing: Bearing::new(params),
+            now: snapshot,
+            cache: ProblemCache::default(),
+            derived: Derived::default(),
+        })
     }
 
     pub fn bearing(&self) -> &Bearing {
@@ -276,13 +318,22 @@ impl Simulation {
     /// outputs are made of, bit for bit [`Bearing::evaluate`]. Its contact sweep is kept
     /// for the first stage of the next step.
     pub fn evaluation(&self, u: &Inputs) -> Evaluation {
-        BearingProblem::new(&self.bearing, self.now.inputs, &self.cache).evaluation(&self.now.state, u)
+        let y = &self.now.state;
+        cached(&self.derived.evaluation, y, u, || {
+            BearingProblem::new(&self.bearing, self.now.inputs, &self.cache).evaluation(y, u)
+        })
+    }
+
+    /// Every output at the current state with inputs `u` (those a master has set, which
+    /// may differ from the ones of the last step).
+    pub fn outputs_for(&self, u: &Inputs) -> Outputs {
+        let y = &self.now.state;
+        cached(&self.derived.outputs, y, u, || outputs_from(&self.bearing, y, u, &self.evaluation(u)))
     }
 
     /// The outputs at the current time and inputs.
     pub fn outputs(&self) -> Outputs {
-        let u = self.now.inputs.at(self.now.time);
-        outputs_from(&self.bearing, &self.now.state, &u, &self.evaluation(&u))
+        self.outputs_for(&self.now.inputs.at(self.now.time))
     }
 }
 
