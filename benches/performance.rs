@@ -168,7 +168,7 @@ fn rhs_per_ball(md: &mut String) {
         let u = Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: OMEGA };
         let q = b.static_equilibrium(0.0, &u).unwrap().displacement;
         let y = sabb::bearing::dynamics::state(q, Vector3::new(1e-4, -1e-4, 1e-5), 0.3);
-        let loaded = b.contact_summary(&q, 0.3).loaded_balls;
+        let loaded = b.contact_summary(&q, &b.angles(0.3)).loaded_balls;
         let batch = 200_000;
         let (best, _) = best_of(5, || {
             let t = Instant::now();
@@ -176,7 +176,8 @@ fn rhs_per_ball(md: &mut String) {
             for i in 0..batch {
                 let mut yy = y;
                 yy[6] += i as f64 * 1e-9;
-                acc += black_box(b.state_derivative(black_box(&yy), &u))[4];
+                let yy = black_box(&yy);
+                acc += black_box(b.state_derivative(yy, &u, &b.angles(yy[6])))[4];
             }
             black_box(acc);
             (t.elapsed().as_secs_f64(), ())

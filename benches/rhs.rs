@@ -3,7 +3,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use nalgebra::Vector3;
-use sabb::bearing::dynamics::state;
+use sabb::bearing::dynamics::{shaft_angle, state};
 use sabb::bearing::{Bearing, BearingParams, Inputs};
 
 fn rhs(c: &mut Criterion) {
@@ -15,7 +15,11 @@ fn rhs(c: &mut Criterion) {
         let y = state(q, Vector3::new(1e-4, -1e-4, 1e-5), 0.3);
         group.throughput(Throughput::Elements(2 * n_b as u64));
         group.bench_with_input(BenchmarkId::from_parameter(n_b), &y, |bench, y| {
-            bench.iter(|| b.state_derivative(black_box(y), black_box(&u)))
+            bench.iter(|| {
+                // The angles of θ_s are part of one right-hand side, as in the integrators.
+                let y = black_box(y);
+                b.state_derivative(y, black_box(&u), &b.angles(shaft_angle(y)))
+            })
         });
     }
     group.finish();

@@ -71,7 +71,7 @@ fn run(params: &BearingParams, force: Vector3<f64>, tolerance: f64, comm: f64) -
     for i in 1..=n {
         solver.integrate(&problem, &mut t, &mut y, i as f64 * comm, &mut stats).expect("integration");
         if 2 * i > n {
-            let a = bearing.evaluate(&y, &inputs).acceleration;
+            let a = bearing.evaluate(&y, &inputs, &bearing.angles(shaft_angle(&y))).acceleration;
             samples.push([y[0], y[1], y[2], a.x, a.y, a.z]);
         }
     }
@@ -94,7 +94,7 @@ fn switches(bearing: &Bearing, starts: &[(f64, State)]) -> Vec<(f64, i32)> {
     let n = bearing.ball_count();
     let g = |y: &State| {
         let mut out = vec![0.0; n];
-        bearing.contact_functions(&displacement(y), shaft_angle(y), &mut out);
+        bearing.contact_functions(&displacement(y), &bearing.angles(shaft_angle(y)), &mut out);
         out
     };
     let mut found = Vec::new();

@@ -128,7 +128,7 @@ fn random_state(rng: &mut Rng, kind: usize) -> (BearingParams, [f64; 7], f64) {
             p.p_n = 20e-6;
             let bearing = Bearing::new(p.clone());
             let direction = Vector3::new(u[0], u[1], u[2]).normalize();
-            let loaded = |s: f64| bearing.contact_summary(&(direction * s), theta).max_load > 0.0;
+            let loaded = |s: f64| bearing.contact_summary(&(direction * s), &bearing.angles(theta)).max_load > 0.0;
             let (mut lo, mut hi) = (0.0, 1e-3);
             for _ in 0..200 {
                 let mid = 0.5 * (lo + hi);
@@ -146,7 +146,7 @@ fn random_state(rng: &mut Rng, kind: usize) -> (BearingParams, [f64; 7], f64) {
     let bearing = Bearing::new(p.clone());
     let q = Vector3::new(u[0], u[1], u[2]);
     let mut excess = vec![0.0; bearing.ball_count()];
-    bearing.contact_functions(&q, theta, &mut excess);
+    bearing.contact_functions(&q, &bearing.angles(theta), &mut excess);
     let a = bearing.centre_distance();
     let gap = excess.iter().map(|e| (e / (2.0 * a)).abs()).fold(f64::INFINITY, f64::min);
     (p, u, gap)

@@ -25,7 +25,7 @@ fn uniform(seed: &mut u64) -> f64 {
 }
 
 fn natural_frequencies(b: &Bearing, q: &Vector3<f64>) -> Vector3<f64> {
-    let k = b.tangent_stiffness(q, b.params().theta0_s).diagonal();
+    let k = b.tangent_stiffness(q, &b.angles(b.params().theta0_s)).diagonal();
     k.map(|k| (k / b.params().mass).sqrt() / (2.0 * std::f64::consts::PI))
 }
 
@@ -104,14 +104,14 @@ fn tangent_stiffness_equals_central_differences_at_random_states() {
         if balls.iter().filter(|c| c.row == 1).all(|c| c.load == 0.0) {
             with_an_unloaded_row += 1;
         }
-        let k = b.tangent_stiffness(&q, theta);
+        let k = b.tangent_stiffness(&q, &b.angles(theta));
         let h = 1e-11;
         for m in 0..3 {
             let mut qp = q;
             let mut qm = q;
             qp[m] += h;
             qm[m] -= h;
-            let fd = (b.restoring_force(&qp, theta) - b.restoring_force(&qm, theta)) / (2.0 * h);
+            let fd = (b.restoring_force(&qp, &b.angles(theta)) - b.restoring_force(&qm, &b.angles(theta))) / (2.0 * h);
             let err = (k.column(m) - fd).amax() / k.amax();
             assert!(err <= 1e-6, "case {case}, column {m}: relative error {err:e}");
         }
@@ -136,8 +136,8 @@ fn static_equilibrium_converges_from_zero_everywhere() {
                 let b = Bearing::new(BearingParams { n_b, p_n, ..Default::default() });
                 let u = load(f.0, f.1, f.2);
                 let eq = b.static_equilibrium(0.0, &u).unwrap_or_else(|e| panic!("N_b {n_b} P_n {p_n} F {f:?}: {e}"));
-                let external = b.external_force(&eq.displacement, 0.0, &u);
-                let residual = (b.restoring_force(&eq.displacement, 0.0) - external).norm();
+                let external = b.external_force(&eq.displacement, &b.angles(0.0), &u);
+                let residual = (b.restoring_force(&eq.displacement, &b.angles(0.0)) - external).norm();
                 let scale = u.force.norm().max(b.params().mass * b.params().g);
                 assert!(residual <= 1e-9 * scale, "N_b {n_b} P_n {p_n} F {f:?}: residual {residual:e} N");
                 let row1 = b.ball_contacts(&eq.displacement, 0.0).iter().filter(|c| c.row == 1 && c.load > 0.0).count();
@@ -175,7 +175,8 @@ fn run_smooth(settings: SolverSettings) -> (Vector3<f64>, u64) {
     sim.set_inputs(u, Inputs::default());
     for _ in 0..20 {
         sim.advance(1e-3).unwrap();
-        let loaded = sim.bearing().contact_summary(&displacement(sim.state()), shaft_angle(sim.state())).loaded_balls;
+        let b = sim.bearing();
+        let loaded = b.contact_summary(&displacement(sim.state()), &b.angles(shaft_angle(sim.state()))).loaded_balls;
         assert_eq!(loaded, [11, 11], "a ball lost contact: the case would not be smooth");
     }
     (displacement(sim.state()), sim.stats().rhs_evaluations)
@@ -234,7 +235,7 @@ fn stiffness_and_natural_frequency_rise_with_radial_load_and_balls_and_fall_with
         let b = Bearing::new(params);
         // F_z = 40 N as in the paper's radial-load study (Fig. 6).
         let q = b.static_equilibrium(0.0, &load(0.0, fy, 40.0)).unwrap().displacement;
-        (b.tangent_stiffness(&q, 0.0)[(1, 1)], natural_frequencies(&b, &q).y)
+        (b.tangent_stiffness(&q, &b.angles(0.0))[(1, 1)], natural_frequencies(&b, &q).y)
     };
     let increasing = |v: &[(f64, f64)]| v.windows(2).all(|w| w[1].0 > w[0].0 && w[1].1 > w[0].1);
     let by_load: Vec<_> =
@@ -347,8 +348,8 @@ fn acceleration_just_after_a_contact_onset_is_accurate() {
     let mut before = y_ref;
     before[6] -= 50.0 * 1e-7;
     let (loaded_now, loaded_before) = (
-        bearing.contact_summary(&displacement(&y_ref), shaft_angle(&y_ref)).loaded_balls,
-        bearing.contact_summary(&displacement(&before), shaft_angle(&before)).loaded_balls,
+        bearing.contact_summary(&displacement(&y_ref), &bearing.angles(shaft_angle(&y_ref))).loaded_balls,
+        bearing.contact_summary(&displacement(&before), &bearing.angles(shaft_angle(&before))).loaded_balls,
     );
     assert_ne!(loaded_now, loaded_before, "no contact onset just before t = 0.543 s: the case no longer tests it");
     let error = (mine[542] - reference[542]).abs() / spread(&reference[300..]);

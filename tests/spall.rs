@@ -45,9 +45,9 @@ fn a_spall_of_no_depth_changes_nothing_to_the_last_bit() {
     let q = Vector3::new(1e-6, 17e-6, 3e-6);
     let v = Vector3::new(1e-3, -2e-3, 3e-4);
     for theta in [0.0, 0.4, 2.1] {
-        let force = |b: &Bearing| -> ElementForce { b.element_force(&q, &v, theta) };
+        let force = |b: &Bearing| -> ElementForce { b.element_force(&q, &v, &b.angles(theta)) };
         assert_eq!(force(&a), force(&b));
-        assert_eq!(a.contact_jacobian(&q, theta), b.contact_jacobian(&q, theta));
+        assert_eq!(a.contact_jacobian(&q, &a.angles(theta)), b.contact_jacobian(&q, &b.angles(theta)));
     }
 }
 
@@ -79,7 +79,7 @@ fn a_ball_over_an_outer_spall_carries_what_the_added_clearance_predicts() {
         // And the equilibrium holds the load with the spalled ball carrying less.
         let plain_q = Bearing::new(plain).static_equilibrium(0.0, &load).unwrap().displacement;
         assert!(q.y > plain_q.y, "{profile:?}: the shaft sinks into the spall ({} vs {} m)", q.y, plain_q.y);
-        let summary = bearing.contact_summary(&q, 0.0);
+        let summary = bearing.contact_summary(&q, &bearing.angles(0.0));
         let top = with.iter().map(|b| b.load).fold(0.0, f64::max);
         assert_eq!(summary.max_load, top, "Q_max sees the spall");
     }
@@ -228,17 +228,17 @@ fn the_force_element_over_a_spall_keeps_its_exact_derivatives() {
             let (q, v, theta) = (Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-3, -2e-3, 3e-4), 0.4);
             let plain = Bearing::new(BearingParams { spall_profile: profile, damping_law, ..Default::default() });
             assert!(
-                b.element_force(&q, &v, theta).transmitted_force.y
-                    < plain.element_force(&q, &v, theta).transmitted_force.y
+                b.element_force(&q, &v, &b.angles(theta)).transmitted_force.y
+                    < plain.element_force(&q, &v, &plain.angles(theta)).transmitted_force.y
             );
-            let exact = b.element_forces(&q, &v, theta).stiffness;
+            let exact = b.element_forces(&q, &v, &b.angles(theta)).stiffness;
             for m in 0..3 {
                 let h = 1e-11;
                 let (mut qp, mut qm) = (q, q);
                 qp[m] += h;
                 qm[m] -= h;
-                let fd = (b.element_force(&qp, &v, theta).transmitted_force
-                    - b.element_force(&qm, &v, theta).transmitted_force)
+                let fd = (b.element_force(&qp, &v, &b.angles(theta)).transmitted_force
+                    - b.element_force(&qm, &v, &b.angles(theta)).transmitted_force)
                     / (2.0 * h);
                 let scale = exact.column(m).amax();
                 assert!(

@@ -372,12 +372,7 @@ impl Bearing {
 
     /// The contact function A_ij² − A² of every ball (> 0: loaded), into `out[k]`:
     /// where it changes sign the equations of motion stop being smooth.
-    pub fn contact_functions(&self, q: &Vector3<f64>, theta_s: f64, out: &mut [f64]) {
-        self.contact_functions_at(q, &self.angles(theta_s), out);
-    }
-
-    /// [`Bearing::contact_functions`] with the angles already taken.
-    pub fn contact_functions_at(&self, q: &Vector3<f64>, angles: &Angles, out: &mut [f64]) {
+    pub fn contact_functions(&self, q: &Vector3<f64>, angles: &Angles, out: &mut [f64]) {
         debug_assert_eq!(out.len(), self.ball_count());
         with_waviness!(self.contact_functions_with(q, angles, out))
     }
@@ -575,12 +570,7 @@ impl Bearing {
     }
 
     /// Restoring force of all balls on the shaft, F_b (eq. 13).
-    pub fn restoring_force(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
-        self.restoring_force_at(q, &self.angles(theta_s))
-    }
-
-    /// [`Bearing::restoring_force`] with the angles already taken.
-    fn restoring_force_at(&self, q: &Vector3<f64>, angles: &Angles) -> Vector3<f64> {
+    pub fn restoring_force(&self, q: &Vector3<f64>, angles: &Angles) -> Vector3<f64> {
         let mut f = Lanes3::default();
         self.for_each_loaded_ball(q, angles, |b: &BallState| {
             // Q·(cos α sin ψ, cos α cos ψ, (−1)^i sin α) with cos α = δr/A_ij, sin α = δz/A_ij.
@@ -593,12 +583,7 @@ impl Bearing {
     }
 
     /// F_b and the diagonal of the tangent stiffness ∂F_b/∂q: what the equations of motion need.
-    pub fn restoring_force_and_tangent_diagonal(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Vector3<f64>) {
-        self.restoring_force_and_tangent_diagonal_at(q, &self.angles(theta_s))
-    }
-
-    /// [`Bearing::restoring_force_and_tangent_diagonal`] with the angles already taken.
-    pub fn restoring_force_and_tangent_diagonal_at(
+    pub fn restoring_force_and_tangent_diagonal(
         &self,
         q: &Vector3<f64>,
         angles: &Angles,
@@ -618,8 +603,8 @@ impl Bearing {
     }
 
     /// F_b and the full tangent stiffness ∂F_b/∂q (docs/model.md §3, closed form).
-    pub fn restoring_force_and_tangent(&self, q: &Vector3<f64>, theta_s: f64) -> (Vector3<f64>, Matrix3<f64>) {
-        let out = self.contact_jacobian(q, theta_s);
+    pub fn restoring_force_and_tangent(&self, q: &Vector3<f64>, angles: &Angles) -> (Vector3<f64>, Matrix3<f64>) {
+        let out = self.contact_jacobian(q, angles);
         (out.force, out.tangent)
     }
 
@@ -634,20 +619,15 @@ impl Bearing {
     /// moves on at dψ/dθ_s = ω_c/ω_s and the waviness under it changes (`reduction_rate`).
     /// The 1/√δ of a ball that only just touches is capped at δ =
     /// [`JACOBIAN_MIN_DEFORMATION`]: a Jacobian needs the trend, not the singularity.
-    pub fn contact_jacobian(&self, q: &Vector3<f64>, theta_s: f64) -> ContactJacobian {
-        self.contact_jacobian_at(q, &self.angles(theta_s))
-    }
-
-    /// [`Bearing::contact_jacobian`] with the angles already taken.
-    pub fn contact_jacobian_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactJacobian {
+    pub fn contact_jacobian(&self, q: &Vector3<f64>, angles: &Angles) -> ContactJacobian {
         self.jacobian_sum(q, angles, JACOBIAN_MIN_DEFORMATION, true)
     }
 
-    /// [`Bearing::contact_jacobian_at`] in q alone, with the 1/√δ of ∂K_t/∂q capped at δ =
+    /// [`Bearing::contact_jacobian`] in q alone, with the 1/√δ of ∂K_t/∂q capped at δ =
     /// `min_deformation` instead of [`JACOBIAN_MIN_DEFORMATION`]: the force element's
     /// partial derivatives, exact down to δ = [`EXACT_MIN_DEFORMATION`]. The derivatives in
     /// θ_s are not computed and are left at zero; F_b, K_t and ∂diag(K_t)/∂q are the same
-    /// bits as [`Bearing::contact_jacobian_at`]'s at that floor.
+    /// bits as [`Bearing::contact_jacobian`]'s at that floor.
     pub fn contact_jacobian_floored(&self, q: &Vector3<f64>, angles: &Angles, min_deformation: f64) -> ContactJacobian {
         self.jacobian_sum(q, angles, min_deformation, false)
     }
@@ -752,17 +732,16 @@ impl Bearing {
     }
 
     /// Tangent stiffness ∂F_b/∂q (N/m), 3×3.
-    pub fn tangent_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Matrix3<f64> {
-        self.restoring_force_and_tangent(q, theta_s).1
+    pub fn tangent_stiffness(&self, q: &Vector3<f64>, angles: &Angles) -> Matrix3<f64> {
+        self.restoring_force_and_tangent(q, angles).1
     }
 
     /// Secant stiffness k_k = F_bk/q_k of eq. 16–19, regularised as in docs/model.md §3:
     /// k_k = (F_bk(q) − F_bk(q with q_k = 0))/q_k, and the tangent diagonal where
     /// |q_k| is too small for the difference to carry information.
-    pub fn secant_stiffness(&self, q: &Vector3<f64>, theta_s: f64) -> Vector3<f64> {
-        let angles = self.angles(theta_s);
-        let (f, diag) = self.restoring_force_and_tangent_diagonal_at(q, &angles);
-        self.secant_from(q, &angles, &f, &diag)
+    pub fn secant_stiffness(&self, q: &Vector3<f64>, angles: &Angles) -> Vector3<f64> {
+        let (f, diag) = self.restoring_force_and_tangent_diagonal(q, angles);
+        self.secant_from(q, angles, &f, &diag)
     }
 
     /// The secant stiffness given the angles of θ_s, and F_b(q) and the tangent diagonal
@@ -779,7 +758,7 @@ impl Bearing {
             if q[axis].abs() > SECANT_MIN_DISPLACEMENT {
                 let mut q0 = *q;
                 q0[axis] = 0.0;
-                let f0 = self.restoring_force_at(&q0, angles);
+                let f0 = self.restoring_force(&q0, angles);
                 k[axis] = (f[axis] - f0[axis]) / q[axis];
             }
         }
@@ -813,12 +792,7 @@ impl Bearing {
     }
 
     /// Loaded balls per row and the largest contact load.
-    pub fn contact_summary(&self, q: &Vector3<f64>, theta_s: f64) -> ContactSummary {
-        self.contact_summary_at(q, &self.angles(theta_s))
-    }
-
-    /// [`Bearing::contact_summary`] with the angles already taken.
-    pub fn contact_summary_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactSummary {
+    pub fn contact_summary(&self, q: &Vector3<f64>, angles: &Angles) -> ContactSummary {
         let mut s = ContactSummary::default();
         self.for_each_loaded_ball(q, angles, |b: &BallState| {
             let load = self.hertz(b).0.to_array();
@@ -831,9 +805,9 @@ impl Bearing {
     }
 
     /// Elastic energy stored in the contacts, Σ (2/5)·K·δ^(5/2) (J).
-    pub fn contact_energy(&self, q: &Vector3<f64>, theta_s: f64) -> f64 {
+    pub fn contact_energy(&self, q: &Vector3<f64>, angles: &Angles) -> f64 {
         let mut e = f64x2::ZERO;
-        self.for_each_loaded_ball(q, &self.angles(theta_s), |b: &BallState| {
+        self.for_each_loaded_ball(q, angles, |b: &BallState| {
             e += 0.4 * self.params.k_contact * b.deformation * b.deformation * b.root;
         });
         e.reduce_add()
@@ -869,7 +843,7 @@ mod tests {
     #[test]
     fn unloaded_bearing_carries_nothing() {
         let b = Bearing::new(BearingParams { p_n: 10e-6, ..Default::default() });
-        let f = b.restoring_force(&Vector3::new(1e-6, -2e-6, 1e-6), 0.3);
+        let f = b.restoring_force(&Vector3::new(1e-6, -2e-6, 1e-6), &b.angles(0.3));
         assert_eq!(f, Vector3::zeros());
     }
 
@@ -922,12 +896,12 @@ mod tests {
             let b = Bearing::new(p.clone());
             for theta in [0.0, 0.77, 3.9] {
                 let printed = restoring_force_as_printed(&p, &q, theta);
-                let (f, _) = b.restoring_force_and_tangent_diagonal(&q, theta);
-                let loaded = b.contact_summary(&q, theta).loaded_balls;
+                let (f, _) = b.restoring_force_and_tangent_diagonal(&q, &b.angles(theta));
+                let loaded = b.contact_summary(&q, &b.angles(theta)).loaded_balls;
                 assert!(loaded[0] + loaded[1] > 0 && loaded[0] + loaded[1] < 2 * n_b, "{loaded:?}");
                 assert!((f - printed).norm() <= 1e-9 * printed.norm(), "N_b {n_b}, θ {theta}: {f} vs {printed}");
-                assert_eq!(f, b.restoring_force(&q, theta));
-                assert_eq!(f, b.contact_jacobian(&q, theta).force);
+                assert_eq!(f, b.restoring_force(&q, &b.angles(theta)));
+                assert_eq!(f, b.contact_jacobian(&q, &b.angles(theta)).force);
             }
         }
     }
@@ -972,7 +946,7 @@ mod tests {
     fn ball_contacts_sum_to_restoring_force() {
         let b = Bearing::new(BearingParams { n_b: 13, ..Default::default() });
         let q = Vector3::new(3e-6, 20e-6, 10e-6);
-        let f = b.restoring_force(&q, 0.7);
+        let f = b.restoring_force(&q, &b.angles(0.7));
         let mut sum = Vector3::zeros();
         for c in b.ball_contacts(&q, 0.7) {
             if c.load > 0.0 {

@@ -126,36 +126,28 @@ impl Bearing {
     }
 
     /// External force on the shaft other than the bearing: load, gravity, unbalance.
-    pub fn external_force(&self, q: &Vector3<f64>, theta_s: f64, u: &Inputs) -> Vector3<f64> {
-        self.external_force_at(q, &self.angles(theta_s), u)
-    }
-
-    /// [`Bearing::external_force`] with the angles of θ_s already taken.
-    fn external_force_at(&self, q: &Vector3<f64>, angles: &Angles, u: &Inputs) -> Vector3<f64> {
+    pub fn external_force(&self, q: &Vector3<f64>, angles: &Angles, u: &Inputs) -> Vector3<f64> {
         let p = self.params();
         let f_u = self.unbalance_force(q, u.omega_s);
         let (s, c) = (angles.sin_theta, angles.cos_theta);
         Vector3::new(u.force.x + f_u * s, u.force.y + p.mass * p.g + f_u * c, u.force.z)
     }
 
-    /// Evaluates the equations of motion at state y with inputs u.
+    /// Evaluates the equations of motion at state y with inputs u. Every function of the
+    /// contact law takes the trigonometry of the shaft angle, `angles` =
+    /// `self.angles(shaft_angle(y))`, from its caller, who may keep it for the next call
+    /// at the same θ_s (the integrators' stages share one).
     #[inline]
-    pub fn evaluate(&self, y: &State, u: &Inputs) -> Evaluation {
-        self.evaluate_at(y, u, &self.angles(shaft_angle(y)))
-    }
-
-    /// [`Bearing::evaluate`] with the angles of θ_s (`self.angles(y[6])`) already taken.
-    #[inline]
-    pub fn evaluate_at(&self, y: &State, u: &Inputs, angles: &Angles) -> Evaluation {
-        self.evaluate_from(y, u, angles, &self.contact_response_at(&displacement(y), angles))
+    pub fn evaluate(&self, y: &State, u: &Inputs, angles: &Angles) -> Evaluation {
+        self.evaluate_from(y, u, angles, &self.contact_response(&displacement(y), angles))
     }
 
     /// The part of the equations of motion that depends on δ and θ_s alone (the sweeps over
     /// the balls), at the angles of θ_s.
     #[inline]
-    pub fn contact_response_at(&self, q: &Vector3<f64>, angles: &Angles) -> ContactResponse {
+    pub fn contact_response(&self, q: &Vector3<f64>, angles: &Angles) -> ContactResponse {
         let p = self.params();
-        let (f_b, diag) = self.restoring_force_and_tangent_diagonal_at(q, angles);
+        let (f_b, diag) = self.restoring_force_and_tangent_diagonal(q, angles);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => diag,
             DampingLaw::Secant => self.secant_from(q, angles, &f_b, &diag),
@@ -163,7 +155,7 @@ impl Bearing {
         ContactResponse { restoring_force: f_b, tangent_diagonal: diag, damping: p.sigma * stiffness }
     }
 
-    /// [`Bearing::evaluate_at`] with the contact response at y's δ and θ_s already computed.
+    /// [`Bearing::evaluate`] with the contact response at y's δ and θ_s already computed.
     #[inline]
     pub fn evaluate_from(&self, y: &State, u: &Inputs, angles: &Angles, r: &ContactResponse) -> Evaluation {
         let acceleration = self.acceleration(&displacement(y), angles, &velocity(y), u, &r.restoring_force, &r.damping);
@@ -188,19 +180,13 @@ impl Bearing {
     ) -> Vector3<f64> {
         // One division, off the critical path, instead of three at its end.
         let inv_m = 1.0 / self.params().mass;
-        (self.external_force_at(q, angles, u) - f_b - damping.component_mul(v)) * inv_m
+        (self.external_force(q, angles, u) - f_b - damping.component_mul(v)) * inv_m
     }
 
-    /// Right-hand side y' = f(t, y) with inputs u(t).
+    /// Right-hand side y' = f(t, y) with inputs u(t), at the angles of y's θ_s.
     #[inline]
-    pub fn state_derivative(&self, y: &State, u: &Inputs) -> State {
-        self.state_derivative_at(y, u, &self.angles(shaft_angle(y)))
-    }
-
-    /// [`Bearing::state_derivative`] with the angles of θ_s already taken.
-    #[inline]
-    pub fn state_derivative_at(&self, y: &State, u: &Inputs, angles: &Angles) -> State {
-        self.evaluate_at(y, u, angles).state_derivative(y, u)
+    pub fn state_derivative(&self, y: &State, u: &Inputs, angles: &Angles) -> State {
+        self.evaluate(y, u, angles).state_derivative(y, u)
     }
 
     /// f, ∂f/∂y and ∂f/∂t at (t, y) for inputs ramping as `ramp`.
@@ -213,17 +199,12 @@ impl Bearing {
     /// column is a forward difference. Rosenbrock methods keep their order only with the
     /// exact Jacobian: leaving σ·v·∂diag(K_t)/∂q out cost a factor 12 in steps at
     /// tolerance 1e-8 (σ = 0.0025 s).
-    pub fn linearize(&self, t: f64, y: &State, ramp: &InputRamp) -> Linearization {
-        self.linearize_at(t, y, ramp, &self.angles(shaft_angle(y)))
-    }
-
-    /// [`Bearing::linearize`] with the angles of θ_s already taken.
-    pub fn linearize_at(&self, t: f64, y: &State, ramp: &InputRamp, angles: &Angles) -> Linearization {
+    pub fn linearize(&self, t: f64, y: &State, ramp: &InputRamp, angles: &Angles) -> Linearization {
         let p = self.params();
         let u = ramp.at(t);
         let q = displacement(y);
         let v = velocity(y);
-        let contact = self.contact_jacobian_at(&q, angles);
+        let contact = self.contact_jacobian(&q, angles);
         let (f_b, k_t) = (contact.force, contact.tangent);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => k_t.diagonal(),
@@ -268,7 +249,7 @@ impl Bearing {
                 let mut y_theta = *y;
                 y_theta[6] += THETA_DIFFERENCE;
                 let shifted = self.angles(shaft_angle(&y_theta)).with_spall_window(angles);
-                let a_theta = self.evaluate_at(&y_theta, &u, &shifted).acceleration;
+                let a_theta = self.evaluate(&y_theta, &u, &shifted).acceleration;
                 for i in 0..3 {
                     j[(3 + i, 6)] = (a_theta[i] - a[i]) / THETA_DIFFERENCE;
                 }
@@ -291,7 +272,7 @@ impl Bearing {
         let q = displacement(y);
         let v = velocity(y);
         let load = Vector3::new(u.force.x, u.force.y + p.mass * p.g, u.force.z);
-        0.5 * p.mass * v.norm_squared() + self.contact_energy(&q, shaft_angle(y)) - load.dot(&q)
+        0.5 * p.mass * v.norm_squared() + self.contact_energy(&q, &self.angles(shaft_angle(y))) - load.dot(&q)
     }
 }
 
@@ -304,7 +285,7 @@ mod tests {
     fn free_fall_without_contact() {
         let b = Bearing::new(BearingParams { p_n: 40e-6, ..Default::default() });
         let y = State::zeros();
-        let e = b.evaluate(&y, &Inputs::default());
+        let e = b.evaluate(&y, &Inputs::default(), &b.angles(shaft_angle(&y)));
         assert_eq!(e.acceleration, Vector3::new(0.0, 9.81, 0.0));
     }
 
@@ -341,10 +322,10 @@ mod tests {
     fn check_jacobian(b: &Bearing, theta: f64) -> Result<(), String> {
         let ramp = InputRamp::constant(Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 });
         let y = state(Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(1e-3, -2e-3, 3e-4), theta);
-        let lin = b.linearize(0.0, &y, &ramp);
+        let lin = b.linearize(0.0, &y, &ramp, &b.angles(shaft_angle(&y)));
         let j = lin.dfdy;
         let u = ramp.at(0.0);
-        let f = b.state_derivative(&y, &u);
+        let f = b.state_derivative(&y, &u, &b.angles(shaft_angle(&y)));
         if (lin.f - f).amax() > 1e-12 * f.amax() {
             return Err(format!("f {} vs {}", lin.f, f));
         }
@@ -368,7 +349,9 @@ mod tests {
             let mut ym = y;
             yp[col] += h;
             ym[col] -= h;
-            let fd = (b.state_derivative(&yp, &u) - b.state_derivative(&ym, &u)) / (2.0 * h);
+            let fd = (b.state_derivative(&yp, &u, &b.angles(shaft_angle(&yp)))
+                - b.state_derivative(&ym, &u, &b.angles(shaft_angle(&ym))))
+                / (2.0 * h);
             let scale = j.column(col).amax().max(1.0);
             for row in 0..7 {
                 if (j[(row, col)] - fd[row]).abs() > 1e-6 * scale {

@@ -52,28 +52,22 @@ impl ElementForces {
 }
 
 impl Bearing {
-    /// F_b, F_t and C at shaft angle θ_s, as the equations of motion form them
-    /// ([`Bearing::evaluate`]).
-    pub fn element_force(&self, q: &Vector3<f64>, v: &Vector3<f64>, theta_s: f64) -> ElementForce {
-        let angles = self.angles(theta_s);
-        let (f_b, diagonal) = self.restoring_force_and_tangent_diagonal_at(q, &angles);
-        let stiffness = match self.params().damping_law {
-            DampingLaw::Tangent => diagonal,
-            DampingLaw::Secant => self.secant_from(q, &angles, &f_b, &diagonal),
-        };
-        let damping = self.params().sigma * stiffness;
+    /// F_b, F_t and C at the angles of θ_s, as the equations of motion form them
+    /// ([`Bearing::contact_response`]).
+    pub fn element_force(&self, q: &Vector3<f64>, v: &Vector3<f64>, angles: &Angles) -> ElementForce {
+        let r = self.contact_response(q, angles);
+        let (f_b, damping) = (r.restoring_force, r.damping);
         ElementForce { restoring_force: f_b, transmitted_force: f_b + damping.component_mul(v), damping }
     }
 
-    /// F_b, F_t and their exact derivatives in q and v at shaft angle θ_s.
-    pub fn element_forces(&self, q: &Vector3<f64>, v: &Vector3<f64>, theta_s: f64) -> ElementForces {
-        let angles = self.angles(theta_s);
-        let contact = self.contact_jacobian_floored(q, &angles, EXACT_MIN_DEFORMATION);
+    /// F_b, F_t and their exact derivatives in q and v at the angles of θ_s.
+    pub fn element_forces(&self, q: &Vector3<f64>, v: &Vector3<f64>, angles: &Angles) -> ElementForces {
+        let contact = self.contact_jacobian_floored(q, angles, EXACT_MIN_DEFORMATION);
         let (f_b, k_t) = (contact.force, contact.tangent);
         let sigma = self.params().sigma;
         let (stiffness, by_displacement) = match self.params().damping_law {
             DampingLaw::Tangent => (k_t.diagonal(), contact.diagonal_by_displacement),
-            DampingLaw::Secant => self.secant_and_derivative(q, &angles, &f_b, &k_t, &contact.diagonal_by_displacement),
+            DampingLaw::Secant => self.secant_and_derivative(q, angles, &f_b, &k_t, &contact.diagonal_by_displacement),
         };
         let damping = sigma * stiffness;
         let mut d_ft = k_t;
@@ -150,7 +144,10 @@ mod tests {
                     let q = Vector3::new(20e-6 * uniform(), 20e-6 * uniform() + 10e-6, 10e-6 * uniform());
                     let v = Vector3::new(uniform(), uniform(), uniform()) * 1e-2;
                     let theta = 10.0 * uniform();
-                    assert_eq!(b.element_force(&q, &v, theta), b.element_forces(&q, &v, theta).force());
+                    assert_eq!(
+                        b.element_force(&q, &v, &b.angles(theta)),
+                        b.element_forces(&q, &v, &b.angles(theta)).force()
+                    );
                 }
             }
         }
@@ -172,8 +169,12 @@ mod tests {
         for law in [DampingLaw::Tangent, DampingLaw::Secant] {
             let bearing = Bearing::new(BearingParams { damping_law: law, ..BearingParams::default() });
             let (q, v, theta) = (Vector3::new(1.3e-6, 17e-6, 3e-6), Vector3::new(2e-3, -1e-3, 4e-3), 0.37);
-            let e = bearing.element_forces(&q, &v, theta);
-            let fd = central_difference(|x| bearing.element_forces(x, &v, theta).transmitted_force, &q, 1e-11);
+            let e = bearing.element_forces(&q, &v, &bearing.angles(theta));
+            let fd = central_difference(
+                |x| bearing.element_forces(x, &v, &bearing.angles(theta)).transmitted_force,
+                &q,
+                1e-11,
+            );
             let scale = e.stiffness.abs().max();
             assert!((e.stiffness - fd).abs().max() <= 1e-6 * scale, "{law:?}: {} vs {fd}", e.stiffness);
         }
@@ -184,7 +185,10 @@ mod tests {
         for law in [DampingLaw::Tangent, DampingLaw::Secant] {
             let bearing = Bearing::new(BearingParams { damping_law: law, ..BearingParams::default() });
             let (q, v, theta) = (Vector3::new(1.3e-6, 17e-6, 3e-6), Vector3::new(2e-3, -1e-3, 4e-3), 0.37);
-            let (cheap, full) = (bearing.element_force(&q, &v, theta), bearing.element_forces(&q, &v, theta));
+            let (cheap, full) = (
+                bearing.element_force(&q, &v, &bearing.angles(theta)),
+                bearing.element_forces(&q, &v, &bearing.angles(theta)),
+            );
             assert!((cheap.restoring_force - full.restoring_force).norm() <= 1e-12 * full.restoring_force.norm());
             assert!((cheap.transmitted_force - full.transmitted_force).norm() <= 1e-12 * full.transmitted_force.norm());
             assert!((cheap.damping - full.damping).norm() <= 1e-12 * full.damping.norm());
@@ -195,9 +199,9 @@ mod tests {
     fn force_element_agrees_with_the_equations_of_motion() {
         let bearing = Bearing::new(BearingParams::default());
         let (q, v, theta) = (Vector3::new(0.2e-6, 17e-6, 3e-6), Vector3::new(2e-3, -1e-3, 4e-3), 1.1);
-        let e = bearing.element_forces(&q, &v, theta);
+        let e = bearing.element_forces(&q, &v, &bearing.angles(theta));
         let y = crate::bearing::dynamics::state(q, v, theta);
-        let eval = bearing.evaluate(&y, &crate::bearing::Inputs::default());
+        let eval = bearing.evaluate(&y, &crate::bearing::Inputs::default(), &bearing.angles(theta));
         assert!((e.restoring_force - eval.restoring_force).norm() <= 1e-12 * eval.restoring_force.norm());
         let ft = eval.transmitted_force(&v);
         assert!((e.transmitted_force - ft).norm() <= 1e-12 * ft.norm());

@@ -30,16 +30,17 @@ impl Bearing {
     /// `theta_s` and inputs `u`, starting from q = 0.
     pub fn static_equilibrium(&self, theta_s: f64, u: &Inputs) -> Result<Equilibrium, BearingError> {
         let p = self.params();
+        let angles = &self.angles(theta_s);
         let mut q = Vector3::zeros();
-        let scale = self.external_force(&q, theta_s, u).norm().max(p.mass * p.g.abs());
+        let scale = self.external_force(&q, angles, u).norm().max(p.mass * p.g.abs());
         let accept = 1e-10 * scale;
         // Regularisation for directions without contact stiffness: one ball at 1 nm.
         let mu_floor = 1.5 * p.k_contact * (1e-9f64).sqrt() * 1e-3;
         let mut best = f64::INFINITY;
         let mut previous = f64::INFINITY;
         for iteration in 0..MAX_ITERATIONS {
-            let load = self.external_force(&q, theta_s, u);
-            let (f_b, k_t) = self.restoring_force_and_tangent(&q, theta_s);
+            let load = self.external_force(&q, angles, u);
+            let (f_b, k_t) = self.restoring_force_and_tangent(&q, angles);
             let residual = f_b - load;
             let norm = residual.norm();
             if !norm.is_finite() {
@@ -61,7 +62,7 @@ impl Bearing {
                 None => -residual / mu,
             };
             // Armijo backtracking on Π(q) = U(q) − load·q with the load frozen at q.
-            let merit = |x: &Vector3<f64>| self.contact_energy(x, theta_s) - load.dot(x);
+            let merit = |x: &Vector3<f64>| self.contact_energy(x, angles) - load.dot(x);
             let slope = residual.dot(&step);
             let pi0 = merit(&q);
             let mut alpha = 1.0;
@@ -69,7 +70,7 @@ impl Bearing {
             for _ in 0..60 {
                 let trial = q + alpha * step;
                 // Near the solution Π changes below its rounding; the residual still tells.
-                let shrinks = || (self.restoring_force(&trial, theta_s) - load).norm() <= 0.5 * norm;
+                let shrinks = || (self.restoring_force(&trial, angles) - load).norm() <= 0.5 * norm;
                 if merit(&trial) <= pi0 + 1e-4 * alpha * slope || shrinks() {
                     moved = trial != q;
                     q = trial;
@@ -86,8 +87,8 @@ impl Bearing {
                 };
             }
         }
-        let load = self.external_force(&q, theta_s, u);
-        let norm = (self.restoring_force(&q, theta_s) - load).norm();
+        let load = self.external_force(&q, angles, u);
+        let norm = (self.restoring_force(&q, angles) - load).norm();
         if norm <= accept {
             Ok(Equilibrium { displacement: q, residual: norm, iterations: MAX_ITERATIONS })
         } else {

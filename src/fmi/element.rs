@@ -164,7 +164,7 @@ impl ElementInstance {
     fn evaluated(&mut self) -> &mut Evaluated {
         let (model, k, q, v, theta) = self.model_at_current_key();
         if model.evaluated.is_none() {
-            let force = model.bearing.element_force(&q, &v, theta);
+            let force = model.bearing.element_force(&q, &v, &model.bearing.angles(theta));
             model.evaluated = Some((k, Evaluated { force, derivatives: None, summary: None }));
         }
         &mut model.evaluated.as_mut().expect("just evaluated").1
@@ -179,7 +179,7 @@ impl ElementInstance {
         if model.evaluated.as_ref().is_some_and(|(_, e)| e.derivatives.is_some()) {
             return model.evaluated.as_ref().and_then(|(_, e)| e.derivatives.as_ref()).expect("just checked");
         }
-        let d = model.bearing.element_forces(&q, &v, theta);
+        let d = model.bearing.element_forces(&q, &v, &model.bearing.angles(theta));
         let fresh = Evaluated { force: d.force(), derivatives: None, summary: None };
         let (_, e) = model.evaluated.get_or_insert((k, fresh));
         e.derivatives.insert(d)
@@ -190,7 +190,8 @@ impl ElementInstance {
             return s;
         }
         let (q, theta) = (displacement(&self.inputs), self.shaft_angle());
-        let s = self.bearing().contact_summary(&q, theta);
+        let bearing = self.bearing();
+        let s = bearing.contact_summary(&q, &bearing.angles(theta));
         self.evaluated().summary = Some(s);
         s
     }
@@ -198,8 +199,8 @@ impl ElementInstance {
     /// The Real output `r` at inputs `u` and shaft angle θ_s, from scratch: what the
     /// central differences evaluate.
     fn output_at(bearing: &Bearing, u: &[f64; INPUTS], theta: f64, r: u32) -> f64 {
-        let (q, v) = (displacement(u), velocity(u));
-        let e = bearing.element_forces(&q, &v, theta);
+        let (q, v, angles) = (displacement(u), velocity(u), bearing.angles(theta));
+        let e = bearing.element_forces(&q, &v, &angles);
         let force = ElementForce {
             restoring_force: e.restoring_force,
             transmitted_force: e.transmitted_force,
@@ -210,7 +211,7 @@ impl ElementInstance {
             .or_else(|| match r {
                 vr::THETA_S => Some(theta),
                 vr::OMEGA_C => Some(bearing.cage_speed(u[6])),
-                vr::Q_MAX => Some(bearing.contact_summary(&q, theta).max_load),
+                vr::Q_MAX => Some(bearing.contact_summary(&q, &angles).max_load),
                 _ => None,
             })
             .unwrap_or(f64::NAN)

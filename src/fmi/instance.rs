@@ -226,7 +226,7 @@ impl Instance {
         let b = sim.bearing();
         let y = *sim.state();
         let ramp = crate::bearing::InputRamp { t0: 0.0, value: self.inputs, rate: self.rates };
-        let f = b.state_derivative(&y, &ramp.at(0.0));
+        let f = b.state_derivative(&y, &ramp.at(0.0), &b.angles(shaft_angle(&y)));
         let at = |dt: f64| {
             let yy: State = y + f * dt;
             outputs_at(b, &yy, &ramp.at(dt))

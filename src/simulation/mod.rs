@@ -328,7 +328,9 @@ impl Simulation {
     /// may differ from the ones of the last step).
     pub fn outputs_for(&self, u: &Inputs) -> Outputs {
         let y = &self.now.state;
-        cached(&self.derived.outputs, y, u, || outputs_from(&self.bearing, y, u, &self.evaluation(u)))
+        cached(&self.derived.outputs, y, u, || {
+            outputs_from(&self.bearing, y, u, &self.bearing.angles(shaft_angle(y)), &self.evaluation(u))
+        })
     }
 
     /// The outputs at the current time and inputs.
@@ -375,20 +377,16 @@ fn stretch_end(bearing: &Bearing, t: f64, theta: f64, omega: f64, alpha: f64, t_
 /// The outputs of `bearing` at state y with inputs u.
 pub fn outputs_at(bearing: &Bearing, y: &State, u: &Inputs) -> Outputs {
     let angles = bearing.angles(shaft_angle(y));
-    outputs_with(bearing, y, u, &bearing.evaluate_at(y, u, &angles), &angles)
+    outputs_from(bearing, y, u, &angles, &bearing.evaluate(y, u, &angles))
 }
 
-/// [`outputs_at`] with the equations of motion at (y, u) already evaluated.
-pub fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation) -> Outputs {
-    outputs_with(bearing, y, u, e, &bearing.angles(shaft_angle(y)))
-}
-
-/// [`outputs_from`] with the angles of θ_s (`bearing.angles(y[6])`) already taken.
-fn outputs_with(bearing: &Bearing, y: &State, u: &Inputs, e: &Evaluation, angles: &Angles) -> Outputs {
+/// [`outputs_at`] with the angles of y's θ_s taken and the equations of motion at (y, u)
+/// evaluated.
+fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, angles: &Angles, e: &Evaluation) -> Outputs {
     let q = displacement(y);
     let v = velocity(y);
     let theta = shaft_angle(y);
-    let summary = bearing.contact_summary_at(&q, angles);
+    let summary = bearing.contact_summary(&q, angles);
     Outputs {
         displacement: q,
         velocity: v,

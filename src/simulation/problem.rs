@@ -126,7 +126,7 @@ impl BearingProblem<'_> {
         let response = if key_q == q && key_theta == theta {
             cached
         } else {
-            let r = self.bearing.contact_response_at(&q, &angles);
+            let r = self.bearing.contact_response(&q, &angles);
             self.cache.response.set((q, theta, r));
             r
         };
@@ -142,7 +142,7 @@ impl OdeProblem<N_STATES> for BearingProblem<'_> {
     }
 
     fn linearize(&self, t: f64, y: &State) -> Linearization<N_STATES> {
-        let l = self.bearing.linearize_at(t, y, &self.inputs, &self.angles(shaft_angle(y)));
+        let l = self.bearing.linearize(t, y, &self.inputs, &self.angles(shaft_angle(y)));
         Linearization { f: l.f, dfdy: l.dfdy, dfdt: l.dfdt }
     }
 
@@ -165,12 +165,12 @@ impl OdeProblem<N_STATES> for BearingProblem<'_> {
         let start = if cache[0].0 == *y0 { 0 } else { 1 };
         if cache[start].0 != *y0 {
             let (key, g) = &mut cache[start];
-            self.bearing.contact_functions_at(&displacement(y0), &self.angles(shaft_angle(y0)), &mut g[..n]);
+            self.bearing.contact_functions(&displacement(y0), &self.angles(shaft_angle(y0)), &mut g[..n]);
             *key = *y0;
         }
         let [a, b] = &mut *cache;
         let ((_, g0), (key1, g1)) = if start == 0 { (&*a, b) } else { (&*b, a) };
-        self.bearing.contact_functions_at(&displacement(y1), &self.angles(shaft_angle(y1)), &mut g1[..n]);
+        self.bearing.contact_functions(&displacement(y1), &self.angles(shaft_angle(y1)), &mut g1[..n]);
         *key1 = *y1;
         let (mut first, mut starts) = (None::<f64>, false);
         for (&a, &b) in g0[..n].iter().zip(&g1[..n]) {
@@ -235,8 +235,9 @@ mod tests {
         // Three shaft angles, asked about in an order that hits and misses the cache.
         let ys = [0.3, 0.31, 0.3, 5.0, 0.31, 0.3].map(|theta| state(q, Vector3::new(1e-3, -2e-3, 3e-4), theta));
         for y in &ys {
-            assert_eq!(problem.rhs(0.0, y), bearing.state_derivative(y, &u));
-            let (l, expected) = (problem.linearize(0.0, y), bearing.linearize(0.0, y, &ramp));
+            assert_eq!(problem.rhs(0.0, y), bearing.state_derivative(y, &u, &bearing.angles(shaft_angle(y))));
+            let (l, expected) =
+                (problem.linearize(0.0, y), bearing.linearize(0.0, y, &ramp, &bearing.angles(shaft_angle(y))));
             assert_eq!((l.f, l.dfdy, l.dfdt), (expected.f, expected.dfdy, expected.dfdt));
         }
     }

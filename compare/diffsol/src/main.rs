@@ -96,14 +96,16 @@ fn diffsol(c: &Case, method: Method, tolerance: f64) -> Result<(f64, usize, Samp
         .atol(atol.iter().copied())
         .rhs_implicit(
             |x, _p, _t, y| {
-                let f = bearing.state_derivative(&State::from_column_slice(x), &u);
+                let at = State::from_column_slice(x);
+                let f = bearing.state_derivative(&at, &u, &bearing.angles(at[6]));
                 y.copy_from_slice(f.as_slice());
             },
             |x, _p, t, v, y| {
                 let key: [f64; 7] = x.try_into().unwrap();
                 let mut c = cache.borrow_mut();
                 if !matches!(&*c, Some((k, kt, _)) if *k == key && *kt == t) {
-                    let j = bearing.linearize(t, &State::from_column_slice(x), &ramp).dfdy;
+                    let y = State::from_column_slice(x);
+                    let j = bearing.linearize(t, &y, &ramp, &bearing.angles(y[6])).dfdy;
                     *c = Some((key, t, j));
                 }
                 let j = &c.as_ref().unwrap().2;
