@@ -12,11 +12,6 @@ use fmi_sys::fmi2::*;
 mod ffi;
 use ffi::*;
 
-extern "C" {
-    /// Test-only export (feature `panic-injection`): the next step panics inside the model.
-    fn sabb_inject_panic(c: fmi2Component) -> fmi2Status;
-}
-
 static MESSAGES: Mutex<Vec<String>> = Mutex::new(Vec::new());
 
 unsafe extern "C" fn record(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2Status, _: fmi2String, m: fmi2String) {

@@ -9,10 +9,12 @@
 //!   [`sabb_state`], its configuration and FMU state;
 //! - [`element`]: one sabb_element instance (the force element);
 //! - [`state`]: the serialized, checksummed frame of both FMUs' states;
-//! - `abi`: the exported `extern "C"` functions, thin wrappers over [`FmuInstance`].
+//! - [`abi`]: the exported `extern "C"` functions, thin wrappers over [`FmuInstance`],
+//!   each checked against its fmi-sys typedef; tests that link the crate in call them
+//!   as Rust functions, so that the ABI is declared once.
 
 #[allow(unsafe_code)]
-mod abi;
+pub mod abi;
 pub mod core;
 pub mod element;
 pub mod instance;

@@ -1,5 +1,5 @@
-//! The FMU's exported C functions, declared as a host declares them, for the tests that
-//! link the crate in and call its C ABI in the test process (allocations, panic injection).
+//! The FMU's exported C functions for the tests that link the crate in and call its C
+//! ABI in the test process (allocations, panic injection), and the callbacks they pass.
 // The standard's names; each test calls its own subset.
 #![allow(non_snake_case, dead_code)]
 
@@ -7,49 +7,9 @@ use std::ffi::{CStr, CString};
 
 use fmi_sys::fmi2::*;
 
-extern "C" {
-    pub fn fmi2Instantiate(
-        name: fmi2String,
-        kind: fmi2Type,
-        guid: fmi2String,
-        resources: fmi2String,
-        functions: *const fmi2CallbackFunctions,
-        visible: fmi2Boolean,
-        logging_on: fmi2Boolean,
-    ) -> fmi2Component;
-    pub fn fmi2FreeInstance(c: fmi2Component);
-    pub fn fmi2SetupExperiment(
-        c: fmi2Component,
-        td: fmi2Boolean,
-        tol: f64,
-        t0: f64,
-        sd: fmi2Boolean,
-        t1: f64,
-    ) -> fmi2Status;
-    pub fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status;
-    pub fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status;
-    pub fn fmi2SetInteger(c: fmi2Component, vr: *const u32, n: usize, v: *const i32) -> fmi2Status;
-    pub fn fmi2SetReal(c: fmi2Component, vr: *const u32, n: usize, v: *const f64) -> fmi2Status;
-    pub fn fmi2GetReal(c: fmi2Component, vr: *const u32, n: usize, v: *mut f64) -> fmi2Status;
-    pub fn fmi2SetRealInputDerivatives(
-        c: fmi2Component,
-        vr: *const u32,
-        n: usize,
-        o: *const i32,
-        v: *const f64,
-    ) -> fmi2Status;
-    pub fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, no_set: fmi2Boolean) -> fmi2Status;
-    pub fn fmi2Reset(c: fmi2Component) -> fmi2Status;
-    pub fn fmi2GetDirectionalDerivative(
-        c: fmi2Component,
-        unknown: *const u32,
-        n_unknown: usize,
-        known: *const u32,
-        n_known: usize,
-        seed: *const f64,
-        out: *mut f64,
-    ) -> fmi2Status;
-}
+/// The crate's own exported functions, declared once, in src/fmi/abi.rs (where each is
+/// checked against its fmi-sys typedef).
+pub use sabb::fmi::abi::*;
 
 /// A logger with the fixed arguments the FMU passes (it formats its messages itself).
 pub type FixedLogger = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
