@@ -217,6 +217,8 @@ fn main() {
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
         .unwrap_or_default();
     writeln!(md, "# Benchmarks\n").unwrap();
+    writeln!(md, "The measurements behind the integrators' tuning constants are at the end (from docs/tuning.md).\n")
+        .unwrap();
     writeln!(md, "Regenerate with `bash scripts/bench.sh` (it runs `cargo bench --bench performance -- --write BENCHMARKS.md` pinned to one core with `taskset -c 0`).\n").unwrap();
     let cores = std::fs::read_to_string("/proc/cpuinfo")
         .map(|s| s.lines().filter(|l| l.starts_with("processor")).count())

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates BENCHMARKS.md: builds the FMU, then measures on one core (taskset -c 0),
-# then appends the comparison with diffsol (compare/diffsol).
+# then appends the comparison with diffsol (compare/diffsol) and docs/tuning.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -19,3 +19,5 @@ cargo bench --bench small_steps --no-run
 # suite never builds diffsol; appended to the same file.
 cargo build --release --quiet --manifest-path compare/diffsol/Cargo.toml
 "${pin[@]}" cargo run --release --quiet --manifest-path compare/diffsol/Cargo.toml >> BENCHMARKS.md
+# The measurements behind the integrators' tuning constants (kept in docs/tuning.md).
+{ echo; sed 's/^## /### /; t; s/^# /## /' docs/tuning.md; } >> BENCHMARKS.md

@@ -144,13 +144,12 @@ impl Angles {
     }
 }
 
-/// Up to this |angle| (rad) [`sin_cos_pair`] uses the packed polynomial: within 2.3e-16
-/// of libm's sin and cos there, measured over 8·10^6 arguments up to 1e7 rad. Beyond it,
-/// libm.
+/// Up to this |angle| (rad) [`sin_cos_pair`] uses the packed polynomial, as accurate as
+/// libm's sin and cos there (docs/tuning.md). Beyond it, libm.
 const PACKED_TRIG_LIMIT: f64 = 1e7;
 
-/// (sin a, sin b), (cos a, cos b) in one packed evaluation: two libm `sin_cos` calls
-/// cost 1.7× as much.
+/// (sin a, sin b), (cos a, cos b) in one packed evaluation, cheaper than two libm
+/// `sin_cos` calls.
 #[inline(always)]
 fn sin_cos_pair(a: f64, b: f64) -> ([f64; 2], [f64; 2]) {
     if a.abs() < PACKED_TRIG_LIMIT && b.abs() < PACKED_TRIG_LIMIT {
@@ -815,9 +814,8 @@ impl Bearing {
 }
 
 /// Smallest deformation (m) whose δ^-1/2 enters the Jacobian (see
-/// [`Bearing::contact_jacobian`]). Measured on the benchmark cases: 1e-8 m cost 25 % more
-/// steps once the θ_s column was analytic (a ball just entering contact matters), and
-/// below 1e-10 m nothing changes.
+/// [`Bearing::contact_jacobian`]): larger, a ball just entering contact is misjudged and
+/// the steps multiply; smaller changes nothing (docs/tuning.md).
 pub const JACOBIAN_MIN_DEFORMATION: f64 = 1e-10;
 
 /// The floor of [`Bearing::contact_jacobian_floored`] for exact derivatives: far below any

@@ -1,16 +1,16 @@
 //! Variable-order (1–5), variable-step BDF in the NDF form of Shampine & Reichelt
 //! (MATLAB's ode15s, SciPy's `BDF`): the history is a table of backward
 //! differences, each step solves its implicit equation by a simplified Newton
-//! iteration with a Matrix<N> kept over many steps, and order and step follow the
+//! iteration with a Jacobian kept over many steps, and order and step follow the
 //! error estimates of the neighbouring orders.
 //!
 //! Why a second stiff method: a BDF step costs one or two right-hand sides and
-//! reuses its Matrix<N> over many steps, where a step of the default Rosenbrock
-//! method costs six right-hand sides and a fresh Matrix<N>. Against the classical
+//! reuses its Jacobian over many steps, where a step of the default Rosenbrock
+//! method costs six right-hand sides and a fresh Jacobian. Against the classical
 //! RODAS4 that made it about twice as fast on the overdamped benchmark cases;
 //! against RODAS4P, which keeps its order on the stiff components, it is slower on
-//! every case for the same acceleration error (it needs a 10× tighter tolerance;
-//! BENCHMARKS.md). It stays as an independent second method, with its history in
+//! every case for the same acceleration error (it needs a tighter tolerance;
+//! docs/tuning.md). It stays as an independent second method, with its history in
 //! the FMU state. Its higher orders are not A-stable near the imaginary axis.
 //!
 //! Everything is fixed-size: no allocation in a step.
@@ -58,7 +58,7 @@ pub struct Bdf<const N: usize> {
     order: usize,
     h: f64,
     equal_steps: usize,
-    /// The Matrix<N> the Newton iteration uses, and whether it was evaluated at the
+    /// The Jacobian the Newton iteration uses, and whether it was evaluated at the
     /// current step (a failing iteration then cannot be blamed on an old one).
     jacobian: Matrix<N>,
     jacobian_is_current: bool,
@@ -284,7 +284,7 @@ where
             }
             steps += 1;
             // No history (first step, inputs that jumped, a switch just passed): start
-            // again at order 1 with a fresh Matrix<N>.
+            // again at order 1 with a fresh Jacobian.
             if self.order == 0 {
                 self.start(problem, *t, y, t_end, stats);
                 lu = None;

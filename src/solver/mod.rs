@@ -243,21 +243,11 @@ pub const MIN_STEP: f64 = 1e-13;
 /// A step that crosses a switch (see [`OdeProblem::first_switch`]) is accepted when the
 /// switch lies in its first [`SWITCH_HEAD`] or its last `SWITCH_TAIL` fraction (at the
 /// very start it is the step's starting point in all but name); otherwise it is retried
-/// to end just past it.
-///
-/// 2 % was too wide: a ball that comes into contact in the last 2 % of a step ending on a
-/// communication point leaves its onset inside the step, unresolved, and the acceleration
-/// reported there was off by 7.1e-3 of its standard deviation (B2 of BENCHMARKS.md, a
-/// grid point 62 ns after an onset). At 0.5 % B2's worst falls to 1.3e-3 on the 1e-3 s
-/// grid (7.7e-3 to 2.8e-3 on the 1e-4 s grid) for the same work.
-///
-/// 0.5 % was still too wide at a communication step of 3e-5 s: on B1, a_x was off by
-/// 2.3e-2 of its spread where one ball came into contact and another left 0.6 µs apart,
-/// 2.2 µs before a communication point. At 0.05 % that worst is 5.1e-3, and over B1–B5 at
-/// communication steps of 1e-3, 1e-4, 3e-5 and 1e-5 s the worst acceleration error is
-/// 5.1e-3 (it was 2.3e-2), for −0.9 % to +1.6 % work (B1 at 1e-3 s: 1.3e-3 → 2.1e-3).
+/// to end just past it. Wider, a ball's onset just before a communication point is left
+/// unresolved inside the step, and the acceleration reported there errs (the
+/// measurements: docs/tuning.md).
 pub(crate) const SWITCH_TAIL: f64 = 0.0005;
-/// The start of a step where a switch counts as its starting point: 0.5 %. Narrower, a
+/// The start of a step where a switch counts as its starting point. Narrower, a
 /// rectangular spall's edge, where a stretch of integration starts with a ball coming
 /// into contact, is retried to ever shorter steps until the step size underflows.
 pub(crate) const SWITCH_HEAD: f64 = 0.005;

@@ -16,8 +16,8 @@
 //! components, C/M times over. That is the error of the Prothero–Robinson problem
 //! y' = λ(y − φ(t)) + φ'(t) with hλ → −∞, where RODAS4 drops to order 1 and
 //! RODAS4P keeps order 3 (the test `rodas4p_keeps_its_order_on_the_prothero_robinson_problem`
-//! shows both). On the stiff benchmark cases RODAS4P needs 2.5–3× fewer steps for
-//! the same worst acceleration error (BENCHMARKS.md).
+//! shows both). On the stiff benchmark cases RODAS4P needs fewer steps for the same
+//! worst acceleration error (docs/tuning.md).
 //!
 //! Each step is formed as (J, ∂f/∂t and f(t, y) from one linearization)
 //!   (I/(hγ) − J)·k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (c_ij/h)·k_j + h·γ_i·∂f/∂t,
@@ -26,9 +26,7 @@
 //! A step the problem reports a switch inside (a ball coming into or out of
 //! contact) is retried to end just past it: an embedded error estimate assumes a
 //! smooth solution over the step, and across a contact it can miss the error by
-//! orders of magnitude (measured over seven cage phases of the stiff benchmark
-//! cases: the worst acceleration error fell from 1.0e-2 to 2.6e-3 of its
-//! standard deviation).
+//! orders of magnitude (docs/tuning.md).
 
 use nalgebra::Const;
 
@@ -238,10 +236,7 @@ pub const ROS34PW2_PUBLISHED: WMethod<4> = WMethod {
 
 /// The error norm a W-step must stay within, as a fraction of the tolerance. Its own
 /// estimate is of order 2 and the acceleration output, a small residual of large forces
-/// in the stiff regime, sees more of its error than the estimate does: with 1 (the same
-/// bar as RODAS4P's), the acceleration on the 1e-4 s grid erred by 1.7e-2 of its spread
-/// at σ = 0.0025 s; with 0.1 and 0.3, by 3.5e-3 and 4.7e-3, as without W-steps
-/// (BENCHMARKS.md (f)).
+/// in the stiff regime, sees more of its error than the estimate does (docs/tuning.md).
 const W_STEP_MAX_ERROR: f64 = 0.2;
 
 /// The most W-step chances passed up after a run of rejected ones.
@@ -251,15 +246,11 @@ const SAFETY: f64 = 0.9;
 
 /// How much larger than its embedded estimate the error of a step holding the start of a
 /// term is taken to be. On such a step the stages at t + h see the new term while the
-/// Jacobian and the first stages do not, and both embedded solutions err alike: measured
-/// on B1 of BENCHMARKS.md at tolerance 1e-7, the true local error of the steps that land
-/// on a switch was up to 34× their estimate (median 1.2×), against 0.4× for ordinary
-/// steps. Without the factor, the acceleration on the 1e-4 s grid of B1 exceeded 1e-2 of
-/// its spread at two of eight cage phases (1.2e-2, 1.5e-2); with 4 the worst of B1, B2
-/// and B5 over those phases is 5.5e-3, for 1–4 % more work (16 gives 5.3e-3 for 6–9 %).
+/// Jacobian and the first stages do not, and both embedded solutions err alike, so the
+/// estimate understates the error (docs/tuning.md).
 const ONSET_ERROR_FACTOR: f64 = 4.0;
 
-/// x^(1/4) for the step-size factors: two square roots cost a tenth of `powf`.
+/// x^(1/4) for the step-size factors: two square roots, cheaper than `powf`.
 fn quartic_root(x: f64) -> f64 {
     x.sqrt().sqrt()
 }
