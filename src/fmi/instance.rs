@@ -1,24 +1,27 @@
-//! One FMU instance: the FMI 2.0 co-simulation state machine, the argument
-//! checks, and get/set by value reference. Safe Rust: the ABI (abi.rs) turns
-//! pointers into slices and calls these methods; every refusal is logged here,
-//! once, with the variable, the value and what is allowed.
+//! One sabb.fmu instance: its life cycle, its steps and its FMU state; get and set by
+//! value reference are in `access.rs`, the map from value reference to output in
+//! `outputs.rs` (the state machine, the statuses and the argument checks both FMUs
+//! share are core.rs's). Safe Rust: the ABI (abi.rs) turns pointers into slices and
+//! calls these methods; every refusal is logged once, with the variable, the value and
+//! what is allowed.
 
-use nalgebra::Vector3;
-
-use crate::bearing::dynamics::{shaft_angle, velocity};
-use crate::bearing::{Evaluation, Inputs, State};
-use crate::simulation::{outputs_at, Outputs, Simulation, DEFAULT_TOLERANCE};
+use crate::bearing::Inputs;
+use crate::simulation::{Simulation, DEFAULT_TOLERANCE};
 
 use super::core::SavedState;
 use super::core::{
-    check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
-    guarded_with, physics_refuses, refuse, variable as table_variable, Core, FmuInstance, HasCore, Outcome, Refusal,
-    Variables,
+    check_experiment, check_input_derivative, check_output_derivative, check_step, guarded, guarded_with, refuse, Core,
+    FmuInstance, HasCore, Outcome, Refusal,
 };
 pub use super::core::{mask, Logger, Phase, Status, StatusKind};
 pub use super::sabb_state::Config;
 use super::sabb_state::FmuState;
-use super::variables::{lookup, vr, Causality, Kind, VariableInfo};
+use super::variables::{vr, Kind};
+
+mod access;
+mod outputs;
+
+use outputs::output;
 
 /// Step of the central difference along the trajectory for output derivatives (s).
 const DERIVATIVE_STEP: f64 = 1e-7;
@@ -112,131 +115,6 @@ impl Instance {
         self.sim.as_ref().map_or(self.config.start_time, Simulation::time)
     }
 
-    // ------------------------------------------------------------ get and set
-
-    fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
-        table_variable(lookup, vr, kind)
-    }
-
-    /// The simulation the outputs are read from, or the refusal when there is none.
-    fn output_simulation(&self) -> Result<&Simulation, Refusal> {
-        self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))
-    }
-
-    /// The simulation the outputs are read from, rebuilt first if the configuration
-    /// changed after instantiation.
-    fn current_simulation(&mut self) -> Result<&Simulation, Refusal> {
-        if self.core.phase != Phase::Instantiated {
-            self.ensure_simulation()?;
-        }
-        self.output_simulation()
-    }
-
-    /// The equations of motion at the current state with the inputs the master set.
-    fn current_evaluation(&mut self) -> Result<Evaluation, Refusal> {
-        let inputs = self.inputs;
-        Ok(self.current_simulation()?.evaluation(&inputs))
-    }
-
-    /// Every output at the current state with the inputs the master set.
-    fn current_outputs(&mut self) -> Result<Outputs, Refusal> {
-        let inputs = self.inputs;
-        Ok(self.current_simulation()?.outputs_for(&inputs))
-    }
-
-    /// The outputs that need only the state and the evaluated equations of motion;
-    /// `None` for the others. The state's own components (δ, v, θ_s) need no evaluation.
-    fn evaluated_output(&mut self, vr: u32) -> Result<Option<f64>, Refusal> {
-        if let vr::DELTA_X..=vr::DELTA_Z | vr::V_X..=vr::V_Z | vr::THETA_S = vr {
-            let y = self.current_simulation()?.state();
-            return Ok(Some(match vr {
-                vr::DELTA_X..=vr::DELTA_Z => y[(vr - vr::DELTA_X) as usize],
-                vr::V_X..=vr::V_Z => y[3 + (vr - vr::V_X) as usize],
-                _ => shaft_angle(y),
-            }));
-        }
-        // Which quantity (from the evaluation e and the state y) and the first value
-        // reference of its components.
-        let (quantity, first): (fn(&Evaluation, &State) -> Vector3<f64>, u32) = match vr {
-            vr::A_X..=vr::A_Z => (|e, _| e.acceleration, vr::A_X),
-            vr::FB_X..=vr::FB_Z => (|e, _| e.restoring_force, vr::FB_X),
-            vr::KT_X..=vr::KT_Z => (|e, _| e.tangent_diagonal, vr::KT_X),
-            vr::FT_X..=vr::FT_Z => (|e, y| e.transmitted_force(&velocity(y)), vr::FT_X),
-            _ => return Ok(None),
-        };
-        let e = self.current_evaluation()?;
-        let sim = self.output_simulation()?;
-        Ok(Some(quantity(&e, sim.state())[(vr - first) as usize]))
-    }
-
-    fn output_value(o: &Outputs, stats: crate::solver::Stats, vr: u32) -> Option<f64> {
-        let v3 = |v: &Vector3<f64>, i: u32, base: u32| v[(i - base) as usize];
-        Some(match vr {
-            vr::DELTA_X..=vr::DELTA_Z => v3(&o.displacement, vr, vr::DELTA_X),
-            vr::V_X..=vr::V_Z => v3(&o.velocity, vr, vr::V_X),
-            vr::A_X..=vr::A_Z => v3(&o.acceleration, vr, vr::A_X),
-            vr::FB_X..=vr::FB_Z => v3(&o.restoring_force, vr, vr::FB_X),
-            vr::K_X..=vr::K_Z => v3(&o.secant_stiffness, vr, vr::K_X),
-            vr::THETA_S => o.shaft_angle,
-            vr::OMEGA_C => o.cage_speed,
-            vr::KT_X..=vr::KT_Z => v3(&o.tangent_stiffness, vr, vr::KT_X),
-            vr::FT_X..=vr::FT_Z => v3(&o.transmitted_force, vr, vr::FT_X),
-            vr::Q_MAX => o.max_contact_load,
-            vr::SOLVER_RHS_EVALUATIONS => stats.rhs_evaluations as f64,
-            vr::SOLVER_STEPS => stats.accepted_steps as f64,
-            _ => return None,
-        })
-    }
-
-    /// Sets input or parameter `v`, already checked, to `value`.
-    fn apply(config: &mut Config, inputs: &mut Inputs, rates: &mut Inputs, v: &VariableInfo, value: f64) {
-        if v.causality == Causality::Parameter && config.params.set(v.name, value) {
-            return;
-        }
-        match v.vr {
-            vr::F_X => (inputs.force.x, rates.force.x) = (value, 0.0),
-            vr::F_Y => (inputs.force.y, rates.force.y) = (value, 0.0),
-            vr::F_Z => (inputs.force.z, rates.force.z) = (value, 0.0),
-            vr::OMEGA_S => (inputs.omega_s, rates.omega_s) = (value, 0.0),
-            vr::RK4_STEP => config.rk4_step = value,
-            vr::MAX_STEP => config.max_step = value,
-            vr::TOLERANCE => config.default_tolerance = value,
-            vr::SOLVER => config.solver_kind = value as i32,
-            _ => unreachable!("every input and parameter is listed"),
-        }
-    }
-
-    // ------------------------------------------------------ input and output derivatives
-
-    fn output_derivative(&mut self, r: u32) -> Result<f64, Refusal> {
-        let o = self.current_outputs()?;
-        let sim = self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))?;
-        let exact = match r {
-            vr::DELTA_X..=vr::DELTA_Z => Some(o.velocity[(r - vr::DELTA_X) as usize]),
-            vr::V_X..=vr::V_Z => Some(o.acceleration[(r - vr::V_X) as usize]),
-            vr::THETA_S => Some(self.inputs.omega_s),
-            vr::OMEGA_C => Some(sim.bearing().cage_speed(self.rates.omega_s)),
-            vr::SOLVER_RHS_EVALUATIONS | vr::SOLVER_STEPS => Some(0.0),
-            _ => None,
-        };
-        if let Some(d) = exact {
-            return Ok(d);
-        }
-        // Central difference along the trajectory: y ± ε·f(y), inputs at t ± ε.
-        let b = sim.bearing();
-        let y = *sim.state();
-        let ramp = crate::bearing::InputRamp { t0: 0.0, value: self.inputs, rate: self.rates };
-        let f = b.state_derivative(&y, &ramp.at(0.0), &b.angles(shaft_angle(&y)));
-        let at = |dt: f64| {
-            let yy: State = y + f * dt;
-            outputs_at(b, &yy, &ramp.at(dt))
-        };
-        let (plus, minus) = (at(DERIVATIVE_STEP), at(-DERIVATIVE_STEP));
-        let stats = sim.stats();
-        let value = |o: &Outputs| Self::output_value(o, stats, r).unwrap_or(f64::NAN);
-        Ok((value(&plus) - value(&minus)) / (2.0 * DERIVATIVE_STEP))
-    }
-
     // ----------------------------------------------------------------- stepping
 
     // -------------------------------------------------------------- FMU state
@@ -273,82 +151,6 @@ impl Instance {
 impl HasCore for Instance {
     fn core(&mut self) -> &mut Core {
         &mut self.core
-    }
-}
-
-impl Variables for Instance {
-    fn table() -> fn(u32) -> Option<&'static VariableInfo> {
-        lookup
-    }
-
-    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
-        let c = &self.config;
-        // Only a parameter is looked up by name: an exchange's outputs go straight on.
-        if let Some(value) = (v.causality == Causality::Parameter).then(|| c.params.get(v.name)).flatten() {
-            return Ok(value);
-        }
-        Ok(match v.vr {
-            vr::F_X => self.inputs.force.x,
-            vr::F_Y => self.inputs.force.y,
-            vr::F_Z => self.inputs.force.z,
-            vr::OMEGA_S => self.inputs.omega_s,
-            vr::RK4_STEP => c.rk4_step,
-            vr::MAX_STEP => c.max_step,
-            vr::TOLERANCE => c.default_tolerance,
-            other => {
-                if let Some(value) = self.evaluated_output(other)? {
-                    return Ok(value);
-                }
-                let o = self.current_outputs()?;
-                let stats = self.sim.as_ref().map(|s| s.stats()).unwrap_or_default();
-                Self::output_value(&o, stats, other)
-                    .ok_or_else(|| refuse(format!("value reference {other} ({}) has no Real value", v.name)))?
-            }
-        })
-    }
-
-    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.config.params.get(v.name)).flatten() {
-            return Ok(value as i32);
-        }
-        Ok(match v.vr {
-            vr::SOLVER => self.config.solver_kind,
-            vr::N_LOADED_1 => self.current_outputs()?.loaded_balls[0] as i32,
-            vr::N_LOADED_2 => self.current_outputs()?.loaded_balls[1] as i32,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
-        })
-    }
-
-    /// Sets inputs and parameters; all or nothing.
-    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
-        let mut config = self.config.clone();
-        let mut inputs = self.inputs;
-        let mut rates = self.rates;
-        let mut parameters_changed = false;
-        for (r, value) in pairs {
-            let v = Self::variable(r, kind)?;
-            check_settable(self.core.phase, v, value)?;
-            Self::apply(&mut config, &mut inputs, &mut rates, v, value);
-            if v.causality == Causality::Parameter {
-                parameters_changed = true;
-                physics_refuses(&config.params, v.name)?;
-            }
-        }
-        let inputs_changed = inputs != self.inputs || rates != self.rates;
-        // Until the first step the state is the static equilibrium of the load: a master
-        // that breaks an algebraic loop at this FMU delivers the partner's load only
-        // after initialization (docs/model.md, "Initialization in a loop").
-        let load_changed_before_first_step = inputs.force != self.inputs.force && self.at_initial_equilibrium();
-        self.config = config;
-        self.inputs = inputs;
-        self.rates = rates;
-        if parameters_changed
-            || (inputs_changed && self.core.phase == Phase::InitializationMode)
-            || load_changed_before_first_step
-        {
-            self.sim = None;
-        }
-        Ok(Status::Ok)
     }
 }
 
@@ -436,7 +238,8 @@ impl FmuInstance for Instance {
             for i in 0..vrs.len() {
                 let v = Self::variable(vrs[i], Kind::Real)?;
                 check_output_derivative(v, orders[i])?;
-                values[i] = s.output_derivative(v.vr)?;
+                let out = output(v.vr).ok_or_else(|| refuse(format!("{} is not an output", v.name)))?;
+                values[i] = s.output_derivative(out)?;
             }
             Ok(Status::Ok)
         })

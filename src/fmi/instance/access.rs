@@ -1,0 +1,180 @@
+//! sabb.fmu's variables: get and set by value reference, and the outputs' derivatives.
+
+use crate::bearing::dynamics::shaft_angle;
+use crate::bearing::{Evaluation, Inputs, State};
+use crate::simulation::{outputs_at, Outputs, Simulation};
+
+use super::super::core::{
+    check_settable, physics_refuses, refuse, variable as table_variable, Outcome, Refusal, Variables,
+};
+use super::outputs::{output, Output, Quantity};
+use super::{Config, Instance, Phase, Status, DERIVATIVE_STEP};
+use crate::fmi::variables::{lookup, vr, Causality, Kind, VariableInfo};
+
+impl Instance {
+    pub(super) fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
+        table_variable(lookup, vr, kind)
+    }
+
+    /// The simulation the outputs are read from, or the refusal when there is none.
+    pub(super) fn output_simulation(&self) -> Result<&Simulation, Refusal> {
+        self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))
+    }
+
+    /// The simulation the outputs are read from, rebuilt first if the configuration
+    /// changed after instantiation.
+    pub(super) fn current_simulation(&mut self) -> Result<&Simulation, Refusal> {
+        if self.core.phase != Phase::Instantiated {
+            self.ensure_simulation()?;
+        }
+        self.output_simulation()
+    }
+
+    /// The equations of motion at the current state with the inputs the master set.
+    pub(super) fn current_evaluation(&mut self) -> Result<Evaluation, Refusal> {
+        let inputs = self.inputs;
+        Ok(self.current_simulation()?.evaluation(&inputs))
+    }
+
+    /// Every output at the current state with the inputs the master set.
+    pub(super) fn current_outputs(&mut self) -> Result<Outputs, Refusal> {
+        let inputs = self.inputs;
+        Ok(self.current_simulation()?.outputs_for(&inputs))
+    }
+
+    /// The value of output `out` now: from the state, or the evaluated equations of
+    /// motion, or all outputs, whichever is the least that gives it.
+    pub(super) fn output_value(&mut self, out: Output) -> Result<f64, Refusal> {
+        if let Some(value) = out.in_state(self.current_simulation()?.state()) {
+            return Ok(value);
+        }
+        let e = self.current_evaluation()?;
+        let sim = self.output_simulation()?;
+        if let Some(value) = out.in_evaluation(&e, sim.state()) {
+            return Ok(value);
+        }
+        let stats = sim.stats();
+        Ok(out.in_outputs(&self.current_outputs()?, stats))
+    }
+
+    /// Sets input or parameter `v`, already checked, to `value`.
+    pub(super) fn apply(config: &mut Config, inputs: &mut Inputs, rates: &mut Inputs, v: &VariableInfo, value: f64) {
+        if v.causality == Causality::Parameter && config.params.set(v.name, value) {
+            return;
+        }
+        match v.vr {
+            vr::F_X => (inputs.force.x, rates.force.x) = (value, 0.0),
+            vr::F_Y => (inputs.force.y, rates.force.y) = (value, 0.0),
+            vr::F_Z => (inputs.force.z, rates.force.z) = (value, 0.0),
+            vr::OMEGA_S => (inputs.omega_s, rates.omega_s) = (value, 0.0),
+            vr::RK4_STEP => config.rk4_step = value,
+            vr::MAX_STEP => config.max_step = value,
+            vr::TOLERANCE => config.default_tolerance = value,
+            vr::SOLVER => config.solver_kind = value as i32,
+            _ => unreachable!("every input and parameter is listed"),
+        }
+    }
+
+    // ------------------------------------------------------ input and output derivatives
+
+    pub(super) fn output_derivative(&mut self, out: Output) -> Result<f64, Refusal> {
+        let o = self.current_outputs()?;
+        let sim = self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))?;
+        let c = out.component;
+        let exact = match out.quantity {
+            Quantity::Displacement => Some(o.velocity[c]),
+            Quantity::Velocity => Some(o.acceleration[c]),
+            Quantity::ShaftAngle => Some(self.inputs.omega_s),
+            Quantity::CageSpeed => Some(sim.bearing().cage_speed(self.rates.omega_s)),
+            Quantity::RhsEvaluations | Quantity::Steps => Some(0.0),
+            _ => None,
+        };
+        if let Some(d) = exact {
+            return Ok(d);
+        }
+        // Central difference along the trajectory: y ± ε·f(y), inputs at t ± ε.
+        let b = sim.bearing();
+        let y = *sim.state();
+        let ramp = crate::bearing::InputRamp { t0: 0.0, value: self.inputs, rate: self.rates };
+        let f = b.state_derivative(&y, &ramp.at(0.0), &b.angles(shaft_angle(&y)));
+        let at = |dt: f64| {
+            let yy: State = y + f * dt;
+            outputs_at(b, &yy, &ramp.at(dt))
+        };
+        let (plus, minus) = (at(DERIVATIVE_STEP), at(-DERIVATIVE_STEP));
+        let stats = sim.stats();
+        Ok((out.in_outputs(&plus, stats) - out.in_outputs(&minus, stats)) / (2.0 * DERIVATIVE_STEP))
+    }
+}
+
+impl Variables for Instance {
+    fn table() -> fn(u32) -> Option<&'static VariableInfo> {
+        lookup
+    }
+
+    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
+        let c = &self.config;
+        // Only a parameter is looked up by name: an exchange's outputs go straight on.
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| c.params.get(v.name)).flatten() {
+            return Ok(value);
+        }
+        Ok(match v.vr {
+            vr::F_X => self.inputs.force.x,
+            vr::F_Y => self.inputs.force.y,
+            vr::F_Z => self.inputs.force.z,
+            vr::OMEGA_S => self.inputs.omega_s,
+            vr::RK4_STEP => c.rk4_step,
+            vr::MAX_STEP => c.max_step,
+            vr::TOLERANCE => c.default_tolerance,
+            other => match output(other) {
+                Some(out) if v.kind == Kind::Real => self.output_value(out)?,
+                _ => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
+            },
+        })
+    }
+
+    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.config.params.get(v.name)).flatten() {
+            return Ok(value as i32);
+        }
+        Ok(match v.vr {
+            vr::SOLVER => self.config.solver_kind,
+            other => match output(other) {
+                Some(out) if v.kind == Kind::Integer => self.output_value(out)? as i32,
+                _ => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
+            },
+        })
+    }
+
+    /// Sets inputs and parameters; all or nothing.
+    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let mut config = self.config.clone();
+        let mut inputs = self.inputs;
+        let mut rates = self.rates;
+        let mut parameters_changed = false;
+        for (r, value) in pairs {
+            let v = Self::variable(r, kind)?;
+            check_settable(self.core.phase, v, value)?;
+            Self::apply(&mut config, &mut inputs, &mut rates, v, value);
+            if v.causality == Causality::Parameter {
+                parameters_changed = true;
+                physics_refuses(&config.params, v.name)?;
+            }
+        }
+        let inputs_changed = inputs != self.inputs || rates != self.rates;
+        // Until the first step the state is the static equilibrium of the load: a master
+        // that breaks an algebraic loop at this FMU delivers the partner's load only
+        // after initialization (docs/model.md, "Initialization in a loop").
+        let load_changed_before_first_step = inputs.force != self.inputs.force && self.at_initial_equilibrium();
+        self.config = config;
+        self.inputs = inputs;
+        self.rates = rates;
+        if parameters_changed
+            || (inputs_changed && self.core.phase == Phase::InitializationMode)
+            || load_changed_before_first_step
+        {
+            self.sim = None;
+        }
+        Ok(Status::Ok)
+    }
+}
