@@ -309,37 +309,11 @@ where
                     self.h = remaining;
                     self.equal_steps = 0;
                 }
-                let h = self.h;
-                let t_new = if h == remaining { t_end } else { *t + h };
+                let t_new = if self.h == remaining { t_end } else { *t + self.h };
                 let order = self.order;
-                let d = &self.differences;
-                let y_predict = (0..=order).fold(Vector::<N>::zeros(), |acc, i| acc + d[i]);
-                let scale = self.atol + y_predict.abs() * self.rtol;
-                let psi = (1..=order).fold(Vector::<N>::zeros(), |acc, i| acc + gamma(i) * d[i]) / alpha(order);
-                let c = h / alpha(order);
-                let mut outcome = None;
-                loop {
-                    let w = match &lu {
-                        Some((lu_c, w)) if *lu_c == c => w,
-                        _ => &lu.insert((c, ShiftedJacobian::new(1.0 / c, &self.jacobian, problem.jacobian_shape()))).1,
-                    };
-                    if let Some(result) = newton(problem, t_new, &y_predict, c, &psi, w, &scale, newton_tol, stats) {
-                        outcome = Some(result);
-                        break;
-                    }
-                    if self.jacobian_is_current {
-                        break;
-                    }
-                    self.jacobian = problem.linearize(t_new, &y_predict).dfdy;
-                    stats.jacobian_evaluations += 1;
-                    stats.rhs_evaluations += 1;
-                    self.jacobian_is_current = true;
-                    lu = None;
-                }
-                let Some((iterations, y_new, correction)) = outcome else {
-                    stats.rejected_steps += 1;
-                    self.change_step(0.5);
-                    self.equal_steps = 0;
+                let Some((iterations, y_new, correction)) = self.correct(problem, t_new, newton_tol, &mut lu, stats)
+                else {
+                    self.retry_with(0.5, stats);
                     lu = None;
                     continue;
                 };
@@ -347,23 +321,19 @@ where
                 // the error estimate says (across a kink it means nothing).
                 let switch = problem.first_switch(*t, y, t_new, &y_new);
                 if let Some(factor) = landing.shorten(switch) {
-                    stats.rejected_steps += 1;
-                    self.change_step(factor);
-                    self.equal_steps = 0;
+                    self.retry_with(factor, stats);
                     continue;
                 }
                 let safety = 0.9 * (2 * NEWTON_MAXITER + 1) as f64 / (2 * NEWTON_MAXITER + iterations) as f64;
                 let scale = self.atol + y_new.abs() * self.rtol;
                 let error_norm = Self::norm(&(correction * error_constant(order)), &scale);
                 if error_norm.is_nan() || error_norm > 1.0 {
-                    stats.rejected_steps += 1;
                     let factor = if error_norm.is_finite() {
                         MIN_FACTOR.max(safety * libm::pow(error_norm, -1.0 / (order as f64 + 1.0)))
                     } else {
                         MIN_FACTOR
                     };
-                    self.change_step(factor);
-                    self.equal_steps = 0;
+                    self.retry_with(factor, stats);
                     continue;
                 }
                 accepted = true;
@@ -391,6 +361,57 @@ where
         } else {
             Err(SolverError::NonFinite { t: *t })
         }
+    }
+}
+
+impl<const N: usize> Bdf<N>
+where
+    Const<N>: Factorizable,
+{
+    /// The corrector of the step to `t_new` of size `self.h`: the simplified Newton
+    /// iteration from the prediction of the difference table, with the factorization in
+    /// `lu` (made anew when c = h/α changed), and once more with the Jacobian evaluated at
+    /// the prediction when it fails with an older one. The iterations, the new state and
+    /// its correction d when it converges.
+    fn correct<P: OdeProblem<N>>(
+        &mut self,
+        problem: &P,
+        t_new: f64,
+        newton_tol: f64,
+        lu: &mut Option<(f64, ShiftedJacobian<N>)>,
+        stats: &mut Stats,
+    ) -> Option<(usize, Vector<N>, Vector<N>)> {
+        let order = self.order;
+        let d = &self.differences;
+        let y_predict = (0..=order).fold(Vector::<N>::zeros(), |acc, i| acc + d[i]);
+        let scale = self.atol + y_predict.abs() * self.rtol;
+        let psi = (1..=order).fold(Vector::<N>::zeros(), |acc, i| acc + gamma(i) * d[i]) / alpha(order);
+        let c = self.h / alpha(order);
+        loop {
+            let w = match lu {
+                Some((lu_c, w)) if *lu_c == c => w,
+                _ => &lu.insert((c, ShiftedJacobian::new(1.0 / c, &self.jacobian, problem.jacobian_shape()))).1,
+            };
+            if let Some(result) = newton(problem, t_new, &y_predict, c, &psi, w, &scale, newton_tol, stats) {
+                return Some(result);
+            }
+            if self.jacobian_is_current {
+                return None;
+            }
+            self.jacobian = problem.linearize(t_new, &y_predict).dfdy;
+            stats.jacobian_evaluations += 1;
+            stats.rhs_evaluations += 1;
+            self.jacobian_is_current = true;
+            *lu = None;
+        }
+    }
+
+    /// A rejected attempt: the next one is `factor` times as long, and the run of equal
+    /// steps starts again.
+    fn retry_with(&mut self, factor: f64, stats: &mut Stats) {
+        stats.rejected_steps += 1;
+        self.change_step(factor);
+        self.equal_steps = 0;
     }
 }
 
