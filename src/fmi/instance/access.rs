@@ -58,20 +58,27 @@ impl Instance {
     }
 
     /// Sets input or parameter `v`, already checked, to `value`.
-    pub(super) fn apply(config: &mut Config, inputs: &mut Inputs, rates: &mut Inputs, v: &VariableInfo, value: f64) {
-        if v.causality == Causality::Parameter && config.params.set(v.name, value) {
-            return;
-        }
-        match v.vr {
+    /// Sets input `r`, already checked, to `value`; setting its value resets its derivative.
+    fn apply_input(inputs: &mut Inputs, rates: &mut Inputs, r: u32, value: f64) {
+        match r {
             vr::F_X => (inputs.force.x, rates.force.x) = (value, 0.0),
             vr::F_Y => (inputs.force.y, rates.force.y) = (value, 0.0),
             vr::F_Z => (inputs.force.z, rates.force.z) = (value, 0.0),
-            vr::OMEGA_S => (inputs.omega_s, rates.omega_s) = (value, 0.0),
+            _ => (inputs.omega_s, rates.omega_s) = (value, 0.0),
+        }
+    }
+
+    /// Sets parameter `v`, already checked, to `value`: a bearing parameter by its name
+    /// (the table's `field`), an integrator's setting by its value reference.
+    fn apply_parameter(config: &mut Config, v: &VariableInfo, value: f64) {
+        if config.params.set(v.name, value) {
+            return;
+        }
+        match v.vr {
             vr::RK4_STEP => config.rk4_step = value,
             vr::MAX_STEP => config.max_step = value,
             vr::TOLERANCE => config.default_tolerance = value,
-            vr::SOLVER => config.solver_kind = value as i32,
-            _ => unreachable!("every input and parameter is listed"),
+            _ => config.solver_kind = value as i32,
         }
     }
 
@@ -148,25 +155,29 @@ impl Variables for Instance {
 
     /// Sets inputs and parameters; all or nothing.
     fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
-        let mut config = self.config.clone();
-        let mut inputs = self.inputs;
-        let mut rates = self.rates;
-        let mut parameters_changed = false;
+        let (mut inputs, mut rates) = (self.inputs, self.rates);
+        // Copied only when a parameter is set: an exchange sets inputs alone.
+        let mut config: Option<Config> = None;
         for (r, value) in pairs {
             let v = Self::variable(r, kind)?;
             check_settable(self.core.phase, v, value)?;
-            Self::apply(&mut config, &mut inputs, &mut rates, v, value);
-            if v.causality == Causality::Parameter {
-                parameters_changed = true;
-                physics_refuses(&config.params, v.name)?;
+            if v.causality == Causality::Input {
+                Self::apply_input(&mut inputs, &mut rates, r, value);
+            } else {
+                let c = config.get_or_insert_with(|| self.config.clone());
+                Self::apply_parameter(c, v, value);
+                physics_refuses(&c.params, v.name)?;
             }
         }
+        let parameters_changed = config.is_some();
         let inputs_changed = inputs != self.inputs || rates != self.rates;
         // Until the first step the state is the static equilibrium of the load: a master
         // that breaks an algebraic loop at this FMU delivers the partner's load only
         // after initialization (docs/model.md, "Initialization in a loop").
         let load_changed_before_first_step = inputs.force != self.inputs.force && self.at_initial_equilibrium();
-        self.config = config;
+        if let Some(c) = config {
+            self.config = c;
+        }
         self.inputs = inputs;
         self.rates = rates;
         if parameters_changed
