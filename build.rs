@@ -335,6 +335,13 @@ fn rust(spec: &Spec, guid: &str) -> String {
         writeln!(out, "    pub const {}: u32 = {};", const_name(&v.name), v.vr).unwrap();
     }
     writeln!(out, "}}").unwrap();
+    writeln!(out, "/// Start values, one per variable that has one.").unwrap();
+    writeln!(out, "pub mod start {{").unwrap();
+    for v in spec.variable.iter().filter(|v| v.start.is_some()) {
+        let start = f64_literal(v.start.as_ref().expect("filtered"));
+        writeln!(out, "    pub const {}: f64 = {start};", const_name(&v.name)).unwrap();
+    }
+    writeln!(out, "}}").unwrap();
     let largest = spec.variable.iter().map(|v| v.vr).max().unwrap_or(0) as usize;
     let mut by_vr = vec![u16::MAX; largest + 1];
     for (i, v) in spec.variable.iter().enumerate() {

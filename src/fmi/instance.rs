@@ -126,11 +126,8 @@ impl Instance {
             return bad("it was captured in the fatal state");
         }
         let c = &state.config;
-        if !(0..=2).contains(&c.solver_kind) {
-            return bad("unknown solver");
-        }
-        if !(1e-12..=0.1).contains(&c.default_tolerance) {
-            return bad("tolerance out of range");
+        if let Some(name) = c.integrator_setting_out_of_range() {
+            return Err(refuse(format!("the FMU state is not valid: {name} is out of its range")));
         }
         let finite_inputs = |u: &Inputs| u.force.iter().all(|x| x.is_finite()) && u.omega_s.is_finite();
         if !(finite_inputs(&state.inputs) && finite_inputs(&state.rates) && state.last_successful_time.is_finite()) {

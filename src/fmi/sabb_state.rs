@@ -5,12 +5,12 @@
 use std::any::Any;
 
 use crate::bearing::{BearingParams, InputRamp, Inputs};
-use crate::simulation::{Snapshot, Solver, SolverSettings, DEFAULT_TOLERANCE};
+use crate::simulation::{Snapshot, Solver, SolverSettings};
 use crate::solver::Stats;
 
 use super::core::{Phase, Snapshot as SavedSnapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
-use super::variables::{GUID, VARIABLES};
+use super::variables::{lookup, start, vr, GUID, VARIABLES};
 
 /// Everything set before initialization that the run depends on.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,11 +32,11 @@ impl Default for Config {
     fn default() -> Self {
         Self {
             params: BearingParams::default(),
-            solver_kind: 0,
-            rk4_step: 1e-6,
-            max_step: 1.0,
+            solver_kind: start::SOLVER as i32,
+            rk4_step: start::RK4_STEP,
+            max_step: start::MAX_STEP,
             tolerance: None,
-            default_tolerance: DEFAULT_TOLERANCE,
+            default_tolerance: start::TOLERANCE,
             start_time: 0.0,
             stop_time: None,
         }
@@ -44,6 +44,25 @@ impl Default for Config {
 }
 
 impl Config {
+    /// The integrator's settings, each with its value reference, as numbers.
+    pub(crate) fn integrator_settings(&self) -> [(u32, f64); 4] {
+        [
+            (vr::SOLVER, self.solver_kind as f64),
+            (vr::RK4_STEP, self.rk4_step),
+            (vr::MAX_STEP, self.max_step),
+            (vr::TOLERANCE, self.default_tolerance),
+        ]
+    }
+
+    /// The first integrator setting outside its range in the variable table, with its name.
+    pub(crate) fn integrator_setting_out_of_range(&self) -> Option<&'static str> {
+        self.integrator_settings().into_iter().find_map(|(r, value)| {
+            let v = lookup(r)?;
+            let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
+            (!(min..=max).contains(&value)).then_some(v.name)
+        })
+    }
+
     pub(crate) fn solver_settings(&self) -> SolverSettings {
         match self.solver_kind {
             1 => SolverSettings::FixedRk4 { step: self.rk4_step },
@@ -169,5 +188,29 @@ impl FmuState {
             _ => return Err("a flag in the serialized state is neither 0 nor 1"),
         };
         Ok(Self { phase, config, inputs, rates, last_successful_time, simulation })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_the_table_starts_and_a_setting_outside_its_range_is_named() {
+        let c = Config::default();
+        assert_eq!(c.integrator_setting_out_of_range(), None);
+        for (r, value) in c.integrator_settings() {
+            assert_eq!(lookup(r).and_then(|v| v.start), Some(value));
+        }
+        let cases: [(&str, Config); 5] = [
+            ("solver", Config { solver_kind: 3, ..Config::default() }),
+            ("rk4_step", Config { rk4_step: 0.0, ..Config::default() }),
+            ("max_step", Config { max_step: -1.0, ..Config::default() }),
+            ("tolerance", Config { default_tolerance: 1.0, ..Config::default() }),
+            ("tolerance", Config { default_tolerance: f64::NAN, ..Config::default() }),
+        ];
+        for (name, c) in cases {
+            assert_eq!(c.integrator_setting_out_of_range(), Some(name));
+        }
     }
 }
