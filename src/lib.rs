@@ -14,6 +14,7 @@
 #![deny(unsafe_code)]
 
 pub mod bearing;
+mod bits;
 pub mod fmi;
 pub mod simulation;
 pub mod solver;

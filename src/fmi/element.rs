@@ -147,7 +147,7 @@ impl ElementInstance {
         let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
         let k = key(&q, &v, theta);
         let model = self.model();
-        if model.evaluated.as_ref().is_some_and(|(held, _)| *held != k) {
+        if model.evaluated.as_ref().is_some_and(|(held, _)| !crate::bits::same(held, &k)) {
             model.evaluated = None;
         }
         (model, k, q, v, theta)
@@ -530,8 +530,14 @@ impl FmuInstance for ElementInstance {
                     )));
                 }
             }
+            // The forces' derivatives, taken once for all the unknowns that are forces.
+            let forces = unknown.iter().any(|r| (vr::FB_X..=vr::FT_Z).contains(r)).then(|| *s.derivatives());
+            let (dq, dv) = (displacement(&direction), velocity(&direction));
             for (i, &r) in unknown.iter().enumerate() {
-                out[i] = s.directional_derivative(r, &direction);
+                out[i] = match &forces {
+                    Some(e) if (vr::FB_X..=vr::FT_Z).contains(&r) => Self::force_derivative(e, r, &dq, &dv),
+                    _ => s.directional_derivative(r, &direction),
+                };
             }
             Ok(Status::Ok)
         })

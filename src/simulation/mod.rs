@@ -161,7 +161,7 @@ fn key(y: &State, u: &Inputs) -> Key {
 fn cached<T: Copy>(cell: &Cell<Option<(Key, T)>>, y: &State, u: &Inputs, compute: impl FnOnce() -> T) -> T {
     let k = key(y, u);
     match cell.get() {
-        Some((held, value)) if held == k => value,
+        Some((held, value)) if crate::bits::same(&held, &k) => value,
         _ => {
             let value = compute();
             cell.set(Some((k, value)));
