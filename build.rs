@@ -349,7 +349,7 @@ fn rust(spec: &Spec, guid: &str) -> String {
     }
     let by_vr: Vec<String> = by_vr.iter().map(u16::to_string).collect();
     writeln!(out, "/// The position in [`VARIABLES`] of each value reference; u16::MAX for none.").unwrap();
-    writeln!(out, "const BY_VR: [u16; {}] = [{}];", by_vr.len(), by_vr.join(", ")).unwrap();
+    writeln!(out, "static BY_VR: [u16; {}] = [{}];", by_vr.len(), by_vr.join(", ")).unwrap();
     writeln!(out, "/// Every variable, in the table's order.").unwrap();
     // The table's ranges are the TOML's numbers as written (π as 3.141592653589793).
     writeln!(out, "#[allow(clippy::approx_constant)]").unwrap();

@@ -78,11 +78,19 @@ impl Instance {
 
     // ---------------------------------------------------------------- life cycle
 
-    /// Builds the simulation (static equilibrium) if the configuration changed.
+    /// Builds the simulation (static equilibrium) if the configuration changed. Inlined:
+    /// every output read passes here, and the common case is a simulation already built.
+    #[inline]
     fn ensure_simulation(&mut self) -> Result<(), Refusal> {
-        if self.sim.is_some() {
-            return Ok(());
+        match self.sim {
+            Some(_) => Ok(()),
+            None => self.build_simulation(),
         }
+    }
+
+    /// The static equilibrium of the current configuration and inputs, as the simulation.
+    #[cold]
+    fn build_simulation(&mut self) -> Result<(), Refusal> {
         let settings = self.config.solver_settings();
         match Simulation::at_equilibrium(self.config.params.clone(), self.inputs, settings, self.config.start_time) {
             Ok(sim) => {

@@ -34,6 +34,7 @@ pub(super) struct Output {
 }
 
 /// The output with value reference `r`, if `r` is one.
+#[inline]
 pub(super) fn output(r: u32) -> Option<Output> {
     use Quantity::*;
     let vector = |quantity, first: u32| Output { quantity, component: (r - first) as usize };
@@ -59,6 +60,7 @@ pub(super) fn output(r: u32) -> Option<Output> {
 
 impl Output {
     /// The value, if the state alone gives it (δ, v, θ_s).
+    #[inline]
     pub fn in_state(self, y: &State) -> Option<f64> {
         let c = self.component;
         match self.quantity {
