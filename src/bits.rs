@@ -1,6 +1,16 @@
 //! Keys of the output caches: numbers compared bit for bit (−0 is not 0; a NaN matches
 //! the same NaN), so that a cached value is served only for exactly the same arguments.
 
+/// The bits of the first N of `numbers`, in order: a cache key.
+#[inline(always)]
+pub(crate) fn key<'a, const N: usize>(numbers: impl Iterator<Item = &'a f64>) -> [u64; N] {
+    let mut k = [0; N];
+    for (slot, x) in k.iter_mut().zip(numbers) {
+        *slot = x.to_bits();
+    }
+    k
+}
+
 /// Whether two keys hold the same bits. Branch-free and inlined: the caches are read
 /// once per output on every exchange, where a call to `memcmp` showed in the profile.
 #[inline(always)]

@@ -54,11 +54,7 @@ struct Model {
 type Key = [u64; 7];
 
 fn key(q: &Vector3<f64>, v: &Vector3<f64>, theta: f64) -> Key {
-    let mut k = [0; 7];
-    for (slot, x) in k.iter_mut().zip(q.iter().chain(v.iter()).chain([&theta])) {
-        *slot = x.to_bits();
-    }
-    k
+    crate::bits::key(q.iter().chain(v.iter()).chain([&theta]))
 }
 
 /// What the element computes at one (δ, v, θ_s): the forces always, the derivatives and
@@ -201,12 +197,7 @@ impl ElementInstance {
     fn output_at(bearing: &Bearing, u: &[f64; INPUTS], theta: f64, r: u32) -> f64 {
         let (q, v, angles) = (displacement(u), velocity(u), bearing.angles(theta));
         let e = bearing.element_forces(&q, &v, &angles);
-        let force = ElementForce {
-            restoring_force: e.restoring_force,
-            transmitted_force: e.transmitted_force,
-            damping: e.damping,
-        };
-        Self::force_output(&force, r)
+        Self::force_output(&e.force(), r)
             .or_else(|| Self::stiffness_output(&e, r))
             .or_else(|| match r {
                 vr::THETA_S => Some(theta),

@@ -149,12 +149,7 @@ struct Derived {
 type Key = [u64; 11];
 
 fn key(y: &State, u: &Inputs) -> Key {
-    let mut k = [0; 11];
-    let numbers = y.iter().chain(u.force.iter()).chain([&u.omega_s]);
-    for (slot, x) in k.iter_mut().zip(numbers) {
-        *slot = x.to_bits();
-    }
-    k
+    crate::bits::key(y.iter().chain(u.force.iter()).chain([&u.omega_s]))
 }
 
 /// The value cached in `cell` for (y, u), or `compute`'s, which it then holds.
