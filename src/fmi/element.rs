@@ -521,14 +521,8 @@ impl FmuInstance for ElementInstance {
                     )));
                 }
             }
-            // The forces' derivatives, taken once for all the unknowns that are forces.
-            let forces = unknown.iter().any(|r| (vr::FB_X..=vr::FT_Z).contains(r)).then(|| *s.derivatives());
-            let (dq, dv) = (displacement(&direction), velocity(&direction));
             for (i, &r) in unknown.iter().enumerate() {
-                out[i] = match &forces {
-                    Some(e) if (vr::FB_X..=vr::FT_Z).contains(&r) => Self::force_derivative(e, r, &dq, &dv),
-                    _ => s.directional_derivative(r, &direction),
-                };
+                out[i] = s.directional_derivative(r, &direction);
             }
             Ok(Status::Ok)
         })
