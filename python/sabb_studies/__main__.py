@@ -44,10 +44,17 @@ def _report(studies: list[Study], out: Path, fmu: str, scheduler: str | None, wo
     print(f"{len(cases)} runs from {len(studies)} studies on Dask ({where})")
     runs = run_cases(cases, fmu, transients, scheduler=scheduler, workers=workers)
     print(f"simulated in {time.time() - started:.0f} s; writing figures")
-    results = []
-    for s in studies:
-        results.append(write_study(s, [r for r, o in zip(runs, owners) if o == s.name], out))
-        print(f"- {s.title}")
+    # The studies' figures in parallel processes: matplotlib is the slow part of a report.
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # Spawned, not forked: this process has run Dask's threads.
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(write_study, s, [r for r, o in zip(runs, owners) if o == s.name], out) for s in studies]
+        results = []
+        for s, f in zip(studies, futures):
+            results.append(f.result())
+            print(f"- {s.title}")
     sections = []
     for spec in defects:
         sections.append(defect_section(spec, out, fmu, scheduler, workers))

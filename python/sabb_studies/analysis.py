@@ -1,12 +1,17 @@
-"""Spectra, characteristic frequencies (docs/model.md §10) and the metrics of a run."""
+"""Spectra, characteristic frequencies (docs/model.md §10), a line detector and the metrics
+of a run. Every frequency comes from the run's own parameters (N_b, f_or, N_irw, N_orw)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from scipy import signal
 
 AXES = ("x", "y", "z")
+
+#: The base frequencies a line is built from (docs/model.md §10), by name.
+BASES = ("shaft", "cage", "ball_pass", "inner_wave", "inner_pass", "outer_wave", "outer_pass")
 
 
 def cage_ratio(f_or: float) -> float:
@@ -14,39 +19,138 @@ def cage_ratio(f_or: float) -> float:
     return (f_or - 1.0) / (2.0 * f_or - 1.0)
 
 
-def characteristic_frequencies(omega_s: float, n_b: int, f_or: float, n_irw: int = 0, n_orw: int = 0) -> dict[str, float]:
-    """The lines of docs/model.md §10 in Hz, by name."""
-    ws, wc = omega_s, cage_ratio(f_or) * omega_s
+def base_frequencies(omega_s: float, parameters: dict[str, float]) -> dict[str, float]:
+    """The base lines in Hz for a run at ω_s (rad/s) with ``parameters`` (N_b, f_or, N_irw,
+    N_orw): shaft ω_s, cage ω_c, ball pass ω_c·N_b, inner wave ω_s·N_irw, inner wave
+    passage (ω_s − ω_c)·N_irw, outer wave ω_s·N_orw (the line a rotating outer race would
+    give) and outer wave passage ω_c·N_orw."""
+    ws = omega_s
+    wc = cage_ratio(parameters["f_or"]) * ws
     hz = 1.0 / (2.0 * math.pi)
-    lines = {"ω_s": ws * hz, "ω_c·N_b": wc * n_b * hz}
-    if n_irw:
-        lines["ω_s·N_irw"] = ws * n_irw * hz
-        lines["(ω_s−ω_c)·N_irw"] = (ws - wc) * n_irw * hz
-    if n_orw:
-        lines["ω_c·N_orw"] = wc * n_orw * hz
-    return lines
+    n_irw, n_orw = parameters.get("N_irw", 0.0), parameters.get("N_orw", 0.0)
+    return {"shaft": ws * hz, "cage": wc * hz, "ball_pass": wc * parameters["N_b"] * hz,
+            "inner_wave": ws * n_irw * hz, "inner_pass": (ws - wc) * n_irw * hz,
+            "outer_wave": ws * n_orw * hz, "outer_pass": wc * n_orw * hz}
 
 
-def amplitude_spectrum(signal: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def line_frequency(line: dict[str, float], bases: dict[str, float]) -> float:
+    """A line as a sum of whole multiples of base lines, e.g. {ball_pass = 1, shaft = -1}."""
+    unknown = set(line) - set(BASES)
+    if unknown:
+        raise ValueError(f"line {line}: unknown base {sorted(unknown)}; the bases are {', '.join(BASES)}")
+    return float(sum(k * bases[name] for name, k in line.items()))
+
+
+def line_name(line: dict[str, float]) -> str:
+    symbol = {"shaft": "ω_s", "cage": "ω_c", "ball_pass": "ω_cN_b", "inner_wave": "ω_sN_irw",
+              "inner_pass": "(ω_s−ω_c)N_irw", "outer_wave": "ω_sN_orw",
+              "outer_pass": "ω_cN_orw"}
+    terms = []
+    for name, k in line.items():
+        k = float(k)
+        sign = "−" if k < 0 else "+"
+        mag = "" if abs(k) == 1 else f"{abs(k):g}·"
+        terms.append(f"{sign}{mag}{symbol[name]}")
+    text = "".join(terms)
+    return text[1:] if text.startswith("+") else text
+
+
+def combination_grid(bases: dict[str, float], f_max: float, orders: int = 3) -> np.ndarray:
+    """Every j·(a wave line) + k·ω_cN_b + m·ω_s (|j| ≤ 2 where the run has waviness, |k|,
+    |m| ≤ ``orders``) in (0, f_max]: where a low-order line of this model may stand."""
+    ks = range(-orders, orders + 1)
+    waves = [0.0] + [j * bases[w] for w in ("inner_wave", "inner_pass", "outer_pass") if bases[w] for j in (-2, -1, 1, 2)]
+    out = {round(k * bases["ball_pass"] + m * bases["shaft"] + w, 9) for k in ks for m in ks for w in waves}
+    return np.array(sorted(f for f in out if 0.0 < f <= f_max))
+
+
+def amplitude_spectrum(signal_: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided amplitude spectrum with a Hann window (amplitude-corrected)."""
-    n = len(signal)
+    n = len(signal_)
     window = np.hanning(n)
-    x = (signal - signal.mean()) * window
+    x = (signal_ - signal_.mean()) * window
     spectrum = np.abs(np.fft.rfft(x)) * 2.0 / window.sum()
     return np.fft.rfftfreq(n, dt), spectrum
 
 
-def has_line(freq: np.ndarray, amp: np.ndarray, hz: float, prominence: float = 3.0) -> bool:
-    """A local maximum within one bin of ``hz`` standing ``prominence``× above the median of ±5 Hz."""
+def psd_db(amp: np.ndarray, df: float) -> np.ndarray:
+    """The amplitude spectrum as a power spectral density in dB re 1 (m/s²)²/Hz. A Hann
+    window's equivalent noise bandwidth is 1.5 bins."""
+    return 10.0 * np.log10(np.maximum(amp**2 / 2.0 / (1.5 * df), 1e-300))
+
+
+#: How far above its surroundings a line must stand (amplitude ratio), and how close to
+#: the line's frequency its interpolated peak must be (in bins). These spectra are dense:
+#: within every 8 Hz there stand lines of this model's many combinations, so a detector
+#: that accepted any peak within a bin of the frequency would confirm a random frequency
+#: 14 % of the time. The frequency test is what keeps the false-alarm rate, measured on
+#: the report's own spectra by :func:`false_alarm_rate` and printed in the report, at or
+#: below 1 %.
+LINE_PROMINENCE = 6.0
+LINE_TOLERANCE = 0.1
+
+
+def peak_offset(amp: np.ndarray, i: int) -> float:
+    """Where between bins the peak at bin i lies: the vertex of the parabola through the
+    log amplitudes of bins i − 1, i, i + 1 (for a Hann window, a few hundredths of a bin
+    from the tone's frequency)."""
+    a, b, c = np.log(np.maximum(amp[i - 1 : i + 2], 1e-300))
+    denominator = a - 2.0 * b + c
+    return 0.0 if denominator == 0.0 else float(0.5 * (a - c) / denominator)
+
+
+def has_line(freq: np.ndarray, amp: np.ndarray, hz: float, prominence: float = LINE_PROMINENCE,
+             tolerance: float = LINE_TOLERANCE) -> bool:
+    """A local maximum whose interpolated frequency is within ``tolerance`` bins of ``hz``
+    and which stands ``prominence``× above the median of the spectrum within ±5 Hz of it
+    (its own ±3 bins left out)."""
     df = freq[1] - freq[0]
     c = int(round(hz / df))
-    k = max(int(5.0 / df), 3)
-    lo, hi = max(c - k, 1), min(c + k, len(amp) - 2)
-    background = np.median(amp[lo : hi + 1])
-    return any(
-        amp[i] > amp[i - 1] and amp[i] >= amp[i + 1] and amp[i] >= prominence * background
-        for i in range(max(c - 1, 1), min(c + 2, len(amp) - 1))
-    )
+    if c < 2 or c > len(amp) - 3:
+        return False
+    k = max(int(5.0 / df), 6)
+    around = np.r_[amp[max(c - k, 1) : c - 3], amp[c + 4 : min(c + k, len(amp) - 1) + 1]]
+    background = np.median(around)
+    for i in range(c - 1, c + 2):
+        if amp[i] > amp[i - 1] and amp[i] >= amp[i + 1] and amp[i] >= prominence * background:
+            if abs(i + peak_offset(amp, i) - hz / df) <= tolerance:
+                return True
+    return False
+
+
+def false_alarm_rate(spectra: list[tuple[np.ndarray, np.ndarray, dict[str, float]]], f_low: float, f_high: float,
+                     trials: int = 200, seed: int = 1, prominence: float = LINE_PROMINENCE,
+                     tolerance: float = LINE_TOLERANCE) -> dict[str, float]:
+    """How often :func:`has_line` finds a line where none can be. For each (freq, amp,
+    bases) spectrum, ``trials`` frequencies drawn uniformly in [f_low, f_high] Hz, those
+    within 3 bins of :func:`combination_grid` left out; also the rate at uniform
+    frequencies with none left out, and the detection rate on the grid itself."""
+    rng = np.random.default_rng(seed)
+    false, tested, uniform_hits, grid_hits, grid_n = 0, 0, 0, 0, 0
+    for freq, amp, bases in spectra:
+        df = freq[1] - freq[0]
+        grid = combination_grid(bases, f_high)
+        grid = grid[grid >= f_low]
+        for hz in rng.uniform(f_low, f_high, trials):
+            hit = has_line(freq, amp, hz, prominence, tolerance)
+            uniform_hits += hit
+            if grid.size == 0 or np.min(np.abs(grid - hz)) > 3 * df:
+                tested += 1
+                false += hit
+        for hz in grid:
+            grid_n += 1
+            grid_hits += has_line(freq, amp, hz, prominence, tolerance)
+    return {"rate": false / max(tested, 1), "false": false, "tested": tested,
+            "uniform_rate": uniform_hits / max(trials * len(spectra), 1),
+            "grid_detection_rate": grid_hits / max(grid_n, 1), "spectra": len(spectra)}
+
+
+def dominant_peak(freq: np.ndarray, amp: np.ndarray, low: float, high: float) -> float:
+    """Frequency of the largest local maximum of ``amp`` in [low, high] Hz."""
+    band = np.flatnonzero((freq >= low) & (freq <= high))
+    if band.size == 0:
+        return float("nan")
+    return float(freq[band[np.argmax(amp[band])]])
 
 
 def window(result: dict[str, np.ndarray], transient: float) -> dict[str, np.ndarray]:
@@ -55,25 +159,50 @@ def window(result: dict[str, np.ndarray], transient: float) -> dict[str, np.ndar
     return {k: v[keep] for k, v in result.items()}
 
 
-def metrics(steady: dict[str, np.ndarray], mass: float) -> dict[str, float]:
-    """Vibration and stiffness figures of the steady part of a run of a rotor of ``mass`` (kg)."""
+def natural_frequency_peak(a: np.ndarray, dt: float, estimate: float) -> float:
+    """The natural frequency as the peak of the acceleration's resonance: the Welch PSD
+    with 50 ms segments (20 Hz resolution, so that the harmonics of ω_cN_b, 35 Hz apart,
+    merge into the resonance's envelope instead of being picked one by one), within a
+    factor 2 of ``estimate`` (Hz), the tangent-stiffness estimate. A spectral figure, as
+    the paper reads its own, to stand beside that estimate."""
+    if not np.isfinite(estimate) or estimate <= 0.0:
+        return float("nan")
+    nperseg = min(len(a), max(int(round(0.05 / dt)), 16))
+    freq, p = signal.welch(a - a.mean(), fs=1.0 / dt, nperseg=nperseg)
+    band = np.flatnonzero((freq >= 0.5 * estimate) & (freq <= min(2.0 * estimate, 0.45 / dt)))
+    if band.size == 0:
+        return float("nan")
+    i = int(band[np.argmax(p[band])])
+    # Between bins: the vertex of the parabola through the log PSD around the peak.
+    offset = peak_offset(p, i) if 0 < i < len(p) - 1 else 0.0
+    return float(freq[i] + offset * (freq[1] - freq[0]))
+
+
+def metrics(steady: dict[str, np.ndarray], parameters: dict[str, float], dt: float) -> dict[str, float]:
+    """Vibration, stiffness and load figures of the steady part of a run, with the run's
+    own rotor mass ``parameters['M']``: for δ, v and a per axis the RMS about the mean
+    (the standard deviation) and the peak |x − mean|, and both over the three axes; the tangent-stiffness natural frequency f_n
+    and, in the light regime, the spectral peak f_peak near it."""
     m: dict[str, float] = {}
+    mass = parameters["M"]
     for ax in AXES:
-        a = steady[f"a_{ax}"]
-        m[f"rms_a_{ax}"] = float(np.sqrt(np.mean((a - a.mean()) ** 2)))
-        m[f"mean_abs_a_{ax}"] = float(np.mean(np.abs(a)))
+        for key in ("delta", "v", "a"):
+            x = steady[f"{key}_{ax}"]
+            d = x - x.mean()
+            m[f"rms_{key}_{ax}"] = float(np.sqrt(np.mean(d**2)))
+            m[f"peak_{key}_{ax}"] = float(np.max(np.abs(d)))
+        m[f"mean_abs_a_{ax}"] = float(np.mean(np.abs(steady[f"a_{ax}"])))
         m[f"mean_delta_{ax}"] = float(np.mean(steady[f"delta_{ax}"]))
-        m[f"std_delta_{ax}"] = float(np.std(steady[f"delta_{ax}"]))
         kt = float(np.mean(steady[f"kt_{ax}"]))
         m[f"kt_{ax}"] = kt
         m[f"f_n_{ax}"] = math.sqrt(max(kt, 0.0) / mass) / (2.0 * math.pi)
-    m["rms_a"] = math.sqrt(sum(m[f"rms_a_{ax}"] ** 2 for ax in AXES))
+        m[f"f_peak_{ax}"] = natural_frequency_peak(steady[f"a_{ax}"], dt, m[f"f_n_{ax}"])
+    for key in ("delta", "v", "a"):
+        for stat in ("rms", "peak"):
+            m[f"{stat}_{key}"] = math.sqrt(sum(m[f"{stat}_{key}_{ax}"] ** 2 for ax in AXES))
+    for row in (1, 2):
+        if f"n_loaded_{row}" in steady:
+            m[f"n_loaded_{row}"] = float(np.mean(steady[f"n_loaded_{row}"]))
+    if "Q_max" in steady:
+        m["Q_max"] = float(np.mean(steady["Q_max"]))
     return m
-
-
-def spectral_peak(freq: np.ndarray, amp: np.ndarray, low: float, high: float) -> float:
-    """Frequency of the largest amplitude in [low, high] Hz."""
-    band = (freq >= low) & (freq <= high)
-    if not band.any():
-        return float("nan")
-    return float(freq[band][np.argmax(amp[band])])

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference
 
 #: Outputs recorded by default.
 OUTPUTS = (
@@ -78,18 +78,38 @@ def run(case: Case, fmu_path: str) -> dict[str, np.ndarray]:
         fmu.setReal([vr["F_x"], vr["F_y"], vr["F_z"], vr["omega_s"]], [*map(float, case.force), case.omega_start])
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        out_vrs = [variables[name].valueReference for name in case.outputs]
-        data = np.empty((n + 1, len(out_vrs)))
-        data[0] = fmu.getReal(out_vrs)
+        # Real and Integer outputs (the loaded-ball counts), each read in one call into
+        # buffers made once: building the ctypes arrays at every step (fmpy's getReal)
+        # cost as much as the FMU's own step in the stiff regime.
+        integer = [variables[name].type == "Integer" for name in case.outputs]
+        real_cols, int_cols = np.flatnonzero(~np.array(integer)), np.flatnonzero(integer)
+        real_vrs = (fmi2ValueReference * len(real_cols))(*(variables[case.outputs[j]].valueReference for j in real_cols))
+        int_vrs = (fmi2ValueReference * len(int_cols))(*(variables[case.outputs[j]].valueReference for j in int_cols))
+        reals, ints = (fmi2Real * len(real_cols))(), (fmi2Integer * len(int_cols))()
+        real_view, int_view = np.ctypeslib.as_array(reals), np.ctypeslib.as_array(ints) if len(int_cols) else None
+        data = np.empty((n + 1, len(case.outputs)))
+
+        def read(row: np.ndarray) -> None:
+            fmu.fmi2GetReal(fmu.component, real_vrs, len(real_cols), reals)
+            row[real_cols] = real_view
+            if len(int_cols):
+                fmu.fmi2GetInteger(fmu.component, int_vrs, len(int_cols), ints)
+                row[int_cols] = int_view
+
+        read(data[0])
         h = case.output_interval
+        omega_vr = (fmi2ValueReference * 1)(vr["omega_s"])
+        omega_value, order, rate_value = (fmi2Real * 1)(), (fmi2Integer * 1)(1), (fmi2Real * 1)()
         for k in range(n):
             t = k * h
             omega, rate = case.omega_at(t)
-            fmu.setReal([vr["omega_s"]], [omega])
+            omega_value[0] = omega
+            fmu.fmi2SetReal(fmu.component, omega_vr, 1, omega_value)
             if rate != 0.0:
-                fmu.setRealInputDerivatives([vr["omega_s"]], [1], [rate])
-            fmu.doStep(t, h)
-            data[k + 1] = fmu.getReal(out_vrs)
+                rate_value[0] = rate
+                fmu.fmi2SetRealInputDerivatives(fmu.component, omega_vr, 1, order, rate_value)
+            fmu.fmi2DoStep(fmu.component, t, h, fmi2True)
+            read(data[k + 1])
         fmu.terminate()
     finally:
         fmu.freeInstance()

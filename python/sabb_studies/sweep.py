@@ -12,10 +12,57 @@ from pathlib import Path
 
 import numpy as np
 
+from scipy import signal
+
 from . import analysis
-from .simulate import Case, parameters_of, run
+from .simulate import OUTPUTS, Case, parameters_of, run
 
 INPUTS = ("F_x", "F_y", "F_z", "omega_s")
+
+
+@dataclass(frozen=True)
+class Regime:
+    """A damping regime a study runs in: σ and any other parameters (the damping law)."""
+
+    parameters: tuple[tuple[str, float], ...]
+    #: The runs' duration in this regime (s), if not the study's.
+    duration: float | None = None
+
+    @classmethod
+    def parse(cls, entry: float | dict) -> "Regime":
+        """``0.0025``, or a table such as ``{sigma = 0.0025, damping_law = 1, duration = 3}``:
+        parameters of the FMU, and optionally a shorter duration for a costly regime."""
+        values = {"sigma": float(entry)} if isinstance(entry, (int, float)) else {k: float(v) for k, v in entry.items()}
+        if "sigma" not in values:
+            raise ValueError(f"a regime needs sigma: {entry!r}")
+        duration = values.pop("duration", None)
+        return cls(tuple(sorted(values.items())), duration)
+
+    @property
+    def sigma(self) -> float:
+        return dict(self.parameters)["sigma"]
+
+    @property
+    def secant(self) -> bool:
+        return dict(self.parameters).get("damping_law", 0.0) == 1.0
+
+    @property
+    def tag(self) -> str:
+        """stiff, light (or σ…), with _secant for the regularised secant damping law."""
+        s = self.sigma
+        base = "stiff" if s >= 1e-3 else "light" if s <= 1e-4 else f"sigma{s:g}"
+        extra = [f"{k}{v:g}" for k, v in self.parameters if k not in ("sigma", "damping_law")]
+        return "_".join([base, *(["secant"] if self.secant else []), *extra])
+
+    @property
+    def label(self) -> str:
+        s = self.sigma
+        text = ("stiff (σ = 0.0025 s, Table 2: overdamped, no natural-frequency peaks)" if s == 0.0025 else
+                "lightly damped (σ = 2.5e-5 s: natural frequencies show)" if s == 2.5e-5 else f"σ = {s:g} s")
+        law = "regularised secant damping law" if self.secant else "tangent damping law"
+        others = ", ".join(f"{k} = {v:g}" for k, v in self.parameters if k not in ("sigma", "damping_law"))
+        return f"{text}, {law}" + (f", {others}" if others else "") + (
+            f", runs of {self.duration:g} s" if self.duration else "")
 
 
 @dataclass
@@ -31,10 +78,13 @@ class Study:
     duration: float
     transient: float
     output_interval: float
-    regimes: list[float]
+    regimes: list[Regime]
     inputs: dict[str, float]
     parameters: dict[str, float]
     claims: list[dict] = field(default_factory=list)
+    spectra_at: list[float] = field(default_factory=list)
+    #: Outputs recorded besides simulate.OUTPUTS (each costs a call per communication step).
+    extra_outputs: list[str] = field(default_factory=list)
     omega_rate: float = 0.0
     source: str = ""
 
@@ -54,10 +104,12 @@ class Study:
             duration=float(spec["duration"]),
             transient=float(spec.get("transient", 0.0)),
             output_interval=float(spec.get("output_interval", 1e-3)),
-            regimes=[float(s) for s in spec.get("regimes", [0.0025])],
+            regimes=[Regime.parse(r) for r in spec.get("regimes", [0.0025])],
             inputs={k: float(v) for k, v in inputs.items() if k in INPUTS},
             parameters={k: float(v) for k, v in spec.get("parameters", {}).items()},
             claims=spec.get("claim", []),
+            spectra_at=[float(v) for v in spec.get("spectra_at", [])],
+            extra_outputs=list(spec.get("extra_outputs", [])),
             omega_rate=float(spec.get("inputs", {}).get("omega_rate", 0.0)),
             source=str(path),
         )
@@ -65,24 +117,25 @@ class Study:
     def cases(self) -> list[Case]:
         """Every (regime, value) combination, regime-major."""
         out = []
-        for sigma in self.regimes:
+        for regime in self.regimes:
             for value in self.values:
                 inputs = dict(self.inputs)
-                params = dict(self.parameters) | {"sigma": sigma}
+                params = dict(self.parameters) | dict(regime.parameters)
                 if self.sweep in INPUTS:
                     inputs[self.sweep] = value
                 elif self.sweep:
                     params[self.sweep] = value
                 out.append(
                     Case(
-                        label=f"{self.name} sigma={sigma:g} {self.sweep}={value:g}",
+                        label=f"{self.name} {regime.tag} {self.sweep}={value:g}",
                         parameters=tuple(sorted(params.items())),
                         force=(inputs["F_x"], inputs["F_y"], inputs["F_z"]),
                         omega=inputs["omega_s"],
                         omega_rate=self.omega_rate,
-                        duration=self.duration,
+                        duration=regime.duration or self.duration,
                         output_interval=self.output_interval,
-                        meta=(("sigma", sigma), ("value", value)),
+                        outputs=(*OUTPUTS, *self.extra_outputs),
+                        meta=(("regime", regime.tag), ("sigma", regime.sigma), ("value", value)),
                     )
                 )
         return out
@@ -95,27 +148,43 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
     meta = dict(case.meta)
     steady = analysis.window(result, transient)
     dt = case.output_interval
-    spectra = {}
+    spectra, welch = {}, {}
     for ax in analysis.AXES:
         freq, amp = analysis.amplitude_spectrum(steady[f"a_{ax}"], dt)
         spectra["freq"] = freq
         spectra[f"a_{ax}"] = amp
+        a = steady[f"a_{ax}"]
+        welch["freq"], welch[f"a_{ax}"] = signal.welch(a - a.mean(), fs=1.0 / dt, nperseg=min(len(a), int(round(1.0 / dt))))
     t = result["time"]
-    last = t >= t[-1] - 0.1 - 1e-12
+    # Two shaft revolutions at the final speed (0.25 s at 50 rad/s), at least 0.1 s.
+    revolutions = 2.0 * 2.0 * np.pi / case.omega if case.omega > 0 else 0.25
+    last = t >= t[-1] - max(revolutions, 0.1) - 1e-12
     orbit = t >= t[-1] - 1.0 - 1e-12
-    series_keys = [k for k in result if k != "time"]
-    stride = max(1, int(round(1e-3 / dt)))
     return {
         "label": case.label,
+        "regime": meta.get("regime"),
         "sigma": meta.get("sigma"),
         "value": meta.get("value"),
         "parameters": parameters,
-        "metrics": analysis.metrics(steady, parameters["M"]),
+        "metrics": analysis.metrics(steady, parameters, dt),
+        "static": {k: float(result[k][0]) for k in ("kt_x", "kt_y", "kt_z", "delta_x", "delta_y", "delta_z")},
         "spectra": spectra,
+        "welch": welch,
         "last": {k: v[last] for k, v in result.items()},
         "orbit": {k: result[k][orbit] for k in ("delta_x", "delta_y", "delta_z")},
-        "full": {k: v[::stride] for k, v in result.items() if k in ["time", *series_keys]},
+        "full": decimated(result, max(1, int(round(1e-3 / dt)))),
     }
+
+
+def decimated(result: dict[str, np.ndarray], q: int) -> dict[str, np.ndarray]:
+    """Every q-th sample, each continuous series low-pass filtered first (scipy's
+    zero-phase FIR decimation), so that the accelerations are not aliased; time and the
+    loaded-ball counts are sampled as they are."""
+    if q == 1:
+        return dict(result)
+    plain = ("time", "n_loaded_1", "n_loaded_2", "theta_s")
+    return {k: v[::q].copy() if k in plain else signal.decimate(v, q, ftype="fir", zero_phase=True)
+            for k, v in result.items()}
 
 
 def run_cases(cases: list[Case], fmu_path: str, transient: float | list[float], scheduler: str | None = None,
@@ -165,9 +234,14 @@ def same_results(a: list[dict], b: list[dict]) -> bool:
     if len(a) != len(b):
         return False
     for x, y in zip(a, b):
-        if x["label"] != y["label"] or x["metrics"] != y["metrics"]:
+        if x["label"] != y["label"] or x["metrics"].keys() != y["metrics"].keys():
             return False
-        for part in ("spectra", "last", "orbit", "full"):
+        # NaN (a spectral peak outside the band) equals NaN here: bit-for-bit equality.
+        if not np.array_equal([x["metrics"][k] for k in x["metrics"]], [y["metrics"][k] for k in x["metrics"]], equal_nan=True):
+            return False
+        if x["static"] != y["static"]:
+            return False
+        for part in ("spectra", "welch", "last", "orbit", "full"):
             if x[part].keys() != y[part].keys():
                 return False
             if not all(np.array_equal(x[part][k], y[part][k]) for k in x[part]):

@@ -14,7 +14,7 @@ WC = analysis.cage_ratio(2.965) * WS  # Table 2's f_or
 HZ = 1 / (2 * math.pi)
 
 
-def spectra(fmu_path, **parameters):
+def spectra_of(fmu_path, **parameters):
     case = Case(
         label="lines",
         parameters=tuple(sorted(({"e": 0.02} | parameters).items())),
@@ -40,14 +40,14 @@ def test_model_md_frequencies():
 
 @pytest.mark.parametrize("n_b", [11, 12, 13, 14])
 def test_ball_passage_line(fmu_path, n_b):
-    s = spectra(fmu_path, N_b=n_b)
+    s = spectra_of(fmu_path, N_b=n_b)
     assert line_in(s, WC * n_b * HZ), f"no ball passage line for N_b = {n_b}"
     assert line_in(s, WS * HZ), "no shaft rotation line"
 
 
 @pytest.mark.parametrize("n_irw", [5, 7])
 def test_inner_wave_passage_and_sidebands(fmu_path, n_irw):
-    s = spectra(fmu_path, P_irw=1e-6, N_irw=n_irw)
+    s = spectra_of(fmu_path, P_irw=1e-6, N_irw=n_irw)
     assert line_in(s, WS * n_irw * HZ), f"no inner wave passage line for N_irw = {n_irw}"
     if n_irw == 7:
         for hz in ((WC * 11 - WS) * HZ, (WC * 11 + WS) * HZ, (WS * 7 - WS) * HZ, (WS * 7 + WS) * HZ):
@@ -55,14 +55,29 @@ def test_inner_wave_passage_and_sidebands(fmu_path, n_irw):
 
 
 def test_waviness_at_n_b_and_twice_n_b_lobes(fmu_path):
-    s = spectra(fmu_path, P_irw=1e-6, N_irw=11)
+    s = spectra_of(fmu_path, P_irw=1e-6, N_irw=11)
     assert line_in(s, (WS - WC) * 11 * HZ, "z")
-    s = spectra(fmu_path, P_irw=1e-6, N_irw=22)
+    s = spectra_of(fmu_path, P_irw=1e-6, N_irw=22)
     hz = (WS - WC) * 22 * HZ
     assert line_in(s, hz, "yz") == ["y", "z"]
     assert line_in(s, hz - WS * HZ, "x") and line_in(s, hz + WS * HZ, "x")
 
 
 def test_outer_waviness_has_no_wave_passage_line(fmu_path):
-    s = spectra(fmu_path, P_orw=1e-6, N_orw=7)
+    s = spectra_of(fmu_path, P_orw=1e-6, N_orw=7)
     assert line_in(s, WS * 7 * HZ) == []
+
+
+def test_the_line_detector_rarely_confirms_a_line_that_is_not_there(fmu_path):
+    # These spectra are dense (lines of many combinations in every 8 Hz): at frequencies
+    # drawn at random, away from the low-order combinations, the detector must find a line
+    # at most 1 % of the time, and still find the lines the studies name (tests above).
+    cases = [{}, {"P_irw": 1e-6, "N_irw": 7}, {"P_orw": 1e-6, "N_orw": 7}, {"N_b": 13}]
+    spectra = []
+    for parameters in cases:
+        s = spectra_of(fmu_path, **parameters)
+        bases = analysis.base_frequencies(WS, {"N_b": 11, "f_or": 2.965} | parameters)
+        spectra += [(s["freq"], s[f"a_{ax}"], bases) for ax in "xyz"]
+    rate = analysis.false_alarm_rate(spectra, 5.0, 150.0, trials=400)
+    assert rate["tested"] > 2000
+    assert rate["rate"] <= 0.01, rate

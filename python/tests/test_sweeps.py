@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from sabb_studies import STUDIES
 from sabb_studies.__main__ import main
@@ -102,10 +103,12 @@ def test_sweep_command_writes_figures_csv_and_an_index(small, fmu_path, tmp_path
     out = tmp_path / "out"
     assert main(["--fmu", fmu_path, "sweep", small.source, "--out", str(out)]) == 0
     index = (out / "index.html").read_text()
-    assert "Stiffness rises with the radial load." in index and "confirmed" in index
+    assert "Stiffness rises with the radial load." in index and "<b>reproduced</b>" in index
     for tag in ("stiff", "light"):
         for kind in ("series", "orbit", "spectra", "summary"):
-            assert (out / f"small_{tag}_{kind}.png").stat().st_size > 10_000
+            # Drawn, not blank: more than 3 % of the pixels are not the white background.
+            pixels = np.asarray(Image.open(out / f"small_{tag}_{kind}.png").convert("L"))
+            assert np.mean(pixels < 250) > 0.03, kind
         metrics = np.genfromtxt(out / f"small_{tag}_metrics.csv", delimiter=",", names=True)
         assert list(metrics["F_y"]) == [500.0, 2000.0]
     assert (out / "small_light_spectra_wide.png").exists()
