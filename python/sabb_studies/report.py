@@ -190,8 +190,10 @@ def spectra_figure(study: Study, runs: list[dict], regime: Regime, out: Path) ->
             a.vlines([hz for hz, _ in _grid_lines(bases, F_NARROW)], 0, 1, transform=a.get_xaxis_transform(),
                      colors="0.6", lw=0.4, linestyles=":", zorder=0)
             for k, p in enumerate(_top_peaks(freq, amp, band)):
-                a.annotate(_label_for(freq[p], bases, df), (freq[p], db[p]), xytext=(4, 2 - 10 * k),
-                           textcoords="offset points", fontsize=7.5, color="tab:red",
+                # Labels of lines in the right third open to the left, to stay inside the panel.
+                right = freq[p] > 0.66 * F_NARROW
+                a.annotate(_label_for(freq[p], bases, df), (freq[p], db[p]), xytext=(-4 if right else 4, 2 - 10 * k),
+                           textcoords="offset points", fontsize=7.5, color="tab:red", ha="right" if right else "left",
                            bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5})
                 a.plot(freq[p], db[p], "v", color="tab:red", ms=3)
             a.set_ylabel(f"a_{ax} PSD (dB)", fontsize=8)
@@ -392,7 +394,8 @@ def write_study(study: Study, runs: list[dict], out: Path) -> dict:
 
 KEY_METRICS = [("rms_delta", 1e6, "RMS δ (µm)"), ("rms_a", 1.0, "RMS a (m/s²)"), ("mean_delta_y", 1e6, "mean δ_y (µm)"),
                ("f_n_x", 1.0, "f_n,x (Hz)"), ("f_n_y", 1.0, "f_n,y (Hz)"), ("f_n_z", 1.0, "f_n,z (Hz)"),
-               ("f_peak_x", 1.0, "peak x (Hz)"), ("f_peak_y", 1.0, "peak y (Hz)"), ("f_peak_z", 1.0, "peak z (Hz)")]
+               ("f_peak_x", 1.0, "spectral peak x (Hz)"), ("f_peak_y", 1.0, "spectral peak y (Hz)"),
+               ("f_peak_z", 1.0, "spectral peak z (Hz)")]
 
 VERDICT = {True: ("ok", "reproduced"), False: ("no", "not reproduced"), None: ("na", "not checked")}
 
@@ -501,7 +504,10 @@ def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, s
                              + "".join(f"<th>{html.escape(n)}</th>" for _, _, n in KEY_METRICS) + "</tr>")
                 for r in sec["runs"]:
                     m = r["metrics"]
-                    cells = "".join(f"<td>{m[k] * scale:.4g}</td>" for k, scale, _ in KEY_METRICS)
+                    # Spectral peaks mean something only where the natural frequencies show.
+                    shown = [(k, scale) for k, scale, _ in KEY_METRICS]
+                    cells = "".join("<td>—</td>" if k.startswith("f_peak") and sec["regime"].sigma > 1e-4
+                                    else f"<td>{m[k] * scale:.4g}</td>" for k, scale in shown)
                     parts.append(f"<tr><td>{r['value'] * s.display_scale:g} {html.escape(s.display_unit)}</td>{cells}</tr>")
                 parts.append("</table>")
             for f in sec["files"]:

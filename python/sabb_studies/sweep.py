@@ -178,12 +178,13 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
 
 def decimated(result: dict[str, np.ndarray], q: int) -> dict[str, np.ndarray]:
     """Every q-th sample, each continuous series low-pass filtered first (scipy's
-    zero-phase FIR decimation), so that the accelerations are not aliased; time and the
-    loaded-ball counts are sampled as they are."""
+    polyphase FIR resampling, zero phase), so that the accelerations are not aliased; the
+    series are extended by their end values, not by zeros, so that the ends carry no
+    filter transient. Time, the angle and the loaded-ball counts are sampled as they are."""
     if q == 1:
         return dict(result)
     plain = ("time", "n_loaded_1", "n_loaded_2", "theta_s")
-    return {k: v[::q].copy() if k in plain else signal.decimate(v, q, ftype="fir", zero_phase=True)
+    return {k: v[::q].copy() if k in plain else signal.resample_poly(v, 1, q, padtype="edge")
             for k, v in result.items()}
 
 
