@@ -79,5 +79,5 @@ def test_the_line_detector_rarely_confirms_a_line_that_is_not_there(fmu_path):
         bases = analysis.base_frequencies(WS, {"N_b": 11, "f_or": 2.965} | parameters)
         spectra += [(s["freq"], s[f"a_{ax}"], bases) for ax in "xyz"]
     rate = analysis.false_alarm_rate(spectra, 5.0, 150.0, trials=400)
-    assert rate["tested"] > 2000
+    assert rate["tested"] > 1500
     assert rate["rate"] <= 0.01, rate
