@@ -212,8 +212,8 @@ def spectra_figure(study: Study, runs: list[dict], regime: Regime, out: Path) ->
 
 
 def wide_spectra_figure(study: Study, runs: list[dict], regime: Regime, out: Path, dt: float) -> list[str]:
-    """Welch PSD (1 s segments) up to the Nyquist frequency: the natural-frequency peaks,
-    with the tangent-stiffness estimate and the spectral peak marked."""
+    """Welch PSD (50 ms segments, 20 Hz resolution) up to the Nyquist frequency: the
+    natural-frequency peaks, with the tangent-stiffness estimate and the spectral peak marked."""
     chosen = _spectra_runs(study, runs)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), squeeze=False)
     header, columns = [], []
@@ -233,7 +233,8 @@ def wide_spectra_figure(study: Study, runs: list[dict], regime: Regime, out: Pat
         axes[0, j].set_title(f"a_{ax}: dotted f_n = √(k_t/M)/2π, dot the spectral peak", fontsize=9)
         axes[0, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"{study.title}: Welch PSD up to {0.5 / dt:.0f} Hz\n{regime.label}", fontsize=10)
+    fig.suptitle(f"{study.title}: Welch PSD up to {0.5 / dt:.0f} Hz (50 ms segments, 20 Hz resolution)\n{regime.label}",
+                 fontsize=10)
     fig.tight_layout()
     f = chosen[0]["welch"]["freq"]
     tag = regime.tag

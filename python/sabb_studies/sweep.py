@@ -154,7 +154,10 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
         spectra["freq"] = freq
         spectra[f"a_{ax}"] = amp
         a = steady[f"a_{ax}"]
-        welch["freq"], welch[f"a_{ax}"] = signal.welch(a - a.mean(), fs=1.0 / dt, nperseg=min(len(a), int(round(1.0 / dt))))
+        # The resonances' envelope (50 ms segments, 20 Hz): the natural-frequency peaks
+        # stand out of it, where 1 Hz bins would draw the dense combination lines as a band.
+        welch["freq"], welch[f"a_{ax}"] = signal.welch(a - a.mean(), fs=1.0 / dt,
+                                                       nperseg=min(len(a), max(int(round(0.05 / dt)), 16)))
     t = result["time"]
     # Two shaft revolutions at the final speed (0.25 s at 50 rad/s), at least 0.1 s.
     revolutions = 2.0 * 2.0 * np.pi / case.omega if case.omega > 0 else 0.25
