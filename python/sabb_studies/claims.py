@@ -70,6 +70,32 @@ def trend_holds(values: list[float], kind: str) -> bool:
     raise ValueError(f"unknown trend {kind!r}; the trends are {', '.join(TRENDS)}")
 
 
+def display_unit(name: str) -> tuple[float, str]:
+    """How a metric or series is printed: scale and unit (µm, mm/s, m/s², Hz, N)."""
+    if "delta" in name:
+        return 1e6, "µm"
+    if name.startswith(("rms_v", "peak_v", "v_")):
+        return 1e3, "mm/s"
+    if name.startswith(("rms_a", "peak_a", "mean_abs_a", "a_")):
+        return 1.0, "m/s²"
+    if name.startswith(("f_n", "f_peak")):
+        return 1.0, "Hz"
+    if name.startswith(("Fb_", "Q_max")):
+        return 1.0, "N"
+    return 1.0, ""
+
+
+def _values(name: str, values, digits: int = 3) -> str:
+    """'name (unit): v1, v2, …' in the unit of :func:`display_unit`."""
+    scale, unit = display_unit(name)
+    return f"{name}" + (f" ({unit})" if unit else "") + ": " + ", ".join(f"{v * scale:.{digits}g}" for v in values)
+
+
+def _value(name: str, value: float) -> str:
+    scale, unit = display_unit(name)
+    return f"{value * scale:.3g}" + (f" {unit}" if unit else "")
+
+
 def unbalance_speed(inputs: dict[str, float], parameters: dict[str, float]) -> float:
     """The ω_s (rad/s) at which the unbalance force reaches the radial load, F_u = F_y + M·g
     (eq. 23 at q ≈ 0), with M, g and e of the run."""
@@ -143,7 +169,7 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
             alternative = ""
             if other != c["metric"] and other in chosen[0]["metrics"]:
                 alternative = " (peak:" + _mark(trend_holds([r["metrics"][other] for r in chosen], c["trend"])) + ")"
-            parts.append(f"{c['metric']} ({c['trend'].replace('_', ' ')}): " + ", ".join(f"{v:.3g}" for v in series)
+            parts.append(_values(c["metric"], series).replace(": ", f", {c['trend'].replace('_', ' ')}: ", 1)
                          + _mark(ok) + alternative)
         return all(results), "; ".join(parts)
     if kind == "lines":
@@ -192,7 +218,8 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
         m = claim["metric"]
         small, large = _run_at(runs, claim["smaller_at"])["metrics"][m], _run_at(runs, claim["larger_at"])["metrics"][m]
         ok = small < large
-        return ok, f"{m}: {small:.3g} at {study.sweep} = {claim['smaller_at']:g}, {large:.3g} at {claim['larger_at']:g}" + _mark(ok)
+        return ok, (f"{m}: {_value(m, small)} at {study.sweep} = {claim['smaller_at']:g}, {_value(m, large)} at "
+                    f"{claim['larger_at']:g}" + _mark(ok))
     if kind == "peak_at_unbalance":
         m = claim["metric"]
         p = runs[0]["parameters"]
@@ -200,8 +227,8 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
         nearest = min(runs, key=lambda r: abs(r["value"] - f_u))
         top = max(runs, key=lambda r: r["metrics"][m])
         ok = top is nearest
-        return ok, (f"F_u = M·e·ω_s² = {f_u:.4g} N; the largest {m} ({top['metrics'][m]:.3g}) at {study.sweep} = "
-                    f"{top['value']:g}; " + ", ".join(f"{r['value']:g}: {r['metrics'][m]:.3g}" for r in runs) + _mark(ok))
+        return ok, (f"F_u = M·e·ω_s² = {f_u:.4g} N; the largest {m} ({_value(m, top['metrics'][m])}) at {study.sweep} = "
+                    f"{top['value']:g}; " + ", ".join(f"{r['value']:g}: {_value(m, r['metrics'][m])}" for r in runs) + _mark(ok))
     if kind == "near":
         m, ref, within = claim["metric"], claim["reference"], claim["within"]
         ratios = [r["metrics"][m] / r["metrics"][ref] for r in runs]
@@ -216,7 +243,7 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
                 neighbours = 0.5 * (by_value[v - 1] + by_value[v + 1])
                 ok = x < neighbours
                 results.append(ok)
-                parts.append(f"{v:g}: {x:.3g} vs {neighbours:.3g}" + _mark(ok))
+                parts.append(f"{v:g}: {_value(m, x)} vs {_value(m, neighbours)}" + _mark(ok))
         return (all(results) if results else None), f"{m}, odd N against the mean of its even neighbours: " + "; ".join(parts)
     if kind == "slower_than":
         m = claim["metric"]
@@ -233,8 +260,7 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
         values = [r["metrics"][m] for r in runs]
         unloaded = [i for i, n in enumerate(rows) if n < 0.5]
         peak = int(np.argmax(values))
-        text = (f"fewer loaded balls of a row: " + ", ".join(f"{n:.2g}" for n in rows) + f"; {m}: "
-                + ", ".join(f"{v:.3g}" for v in values))
+        text = "fewer loaded balls of a row: " + ", ".join(f"{n:.2g}" for n in rows) + "; " + _values(m, values)
         if not unloaded:
             return False, "no row unloads in the sweep; " + text + " ✗"
         first = unloaded[0]
@@ -247,7 +273,7 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
             omega, rms = run_up(study, run, c["series"])
             ok = trend_holds(list(rms), c["trend"])
             results.append(ok)
-            parts.append(f"{c['series']} ({c['trend'].replace('_', ' ')}): " + ", ".join(f"{v:.2g}" for v in rms[::2]) + _mark(ok))
+            parts.append(_values(c["series"], rms[::2], 2).replace(": ", f", {c['trend'].replace('_', ' ')}: ", 1) + _mark(ok))
         return all(results), f"RMS in {len(omega)} windows of the run-up (every second shown); " + "; ".join(parts)
     if kind == "start_resonance":
         run = runs[0]
