@@ -55,12 +55,27 @@ def line_name(line: dict[str, float]) -> str:
     return text[1:] if text.startswith("+") else text
 
 
+#: The wave lines a combination may hold, where the run has waviness.
+WAVES = ("inner_wave", "inner_pass", "outer_pass")
+
+
+def combinations(bases: dict[str, float], orders: int = 3, wave_multiples=(-2, -1, 1, 2)):
+    """Every line j·(a wave line) + k·ω_cN_b + m·ω_s, |k|, |m| ≤ ``orders``, j in
+    ``wave_multiples`` for each wave line of the run (or none): yields (line, frequency in
+    Hz, order |j| + |k| + |m|), wave outermost, then k, then m."""
+    waves = [None] + [(w, j) for w in WAVES if bases[w] for j in wave_multiples]
+    for wave in waves:
+        for k in range(-orders, orders + 1):
+            for m in range(-orders, orders + 1):
+                line = {n: c for n, c in (("ball_pass", k), ("shaft", m), *([wave] if wave else [])) if c}
+                if line:
+                    yield line, line_frequency(line, bases), abs(k) + abs(m) + (abs(wave[1]) if wave else 0)
+
+
 def combination_grid(bases: dict[str, float], f_max: float, orders: int = 3) -> np.ndarray:
-    """Every j·(a wave line) + k·ω_cN_b + m·ω_s (|j| ≤ 2 where the run has waviness, |k|,
-    |m| ≤ ``orders``) in (0, f_max]: where a low-order line of this model may stand."""
-    ks = range(-orders, orders + 1)
-    waves = [0.0] + [j * bases[w] for w in ("inner_wave", "inner_pass", "outer_pass") if bases[w] for j in (-2, -1, 1, 2)]
-    out = {round(k * bases["ball_pass"] + m * bases["shaft"] + w, 9) for k in ks for m in ks for w in waves}
+    """The frequencies of :func:`combinations` in (0, f_max]: where a low-order line of this
+    model may stand."""
+    out = {round(hz, 9) for _, hz, _ in combinations(bases, orders)}
     return np.array(sorted(f for f in out if 0.0 < f <= f_max))
 
 
@@ -159,16 +174,22 @@ def window(result: dict[str, np.ndarray], transient: float) -> dict[str, np.ndar
     return {k: v[keep] for k, v in result.items()}
 
 
-def natural_frequency_peak(a: np.ndarray, dt: float, estimate: float) -> float:
-    """The natural frequency as the peak of the acceleration's resonance: the Welch PSD
-    with 50 ms segments (20 Hz resolution, so that the harmonics of ω_cN_b, 35 Hz apart,
-    merge into the resonance's envelope instead of being picked one by one), within a
-    factor 2 of ``estimate`` (Hz), the tangent-stiffness estimate. A spectral figure, as
-    the paper reads its own, to stand beside that estimate."""
+def resonance_envelope(a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The acceleration's Welch PSD with 50 ms segments (20 Hz resolution): the harmonics
+    of ω_cN_b, 35 Hz apart, merge into the resonances' envelope, where 1 Hz bins would
+    draw the dense combination lines as a band and a peak search would pick them one by
+    one."""
+    nperseg = min(len(a), max(int(round(0.05 / dt)), 16))
+    return signal.welch(a - a.mean(), fs=1.0 / dt, nperseg=nperseg)
+
+
+def natural_frequency_peak(freq: np.ndarray, p: np.ndarray, estimate: float, dt: float) -> float:
+    """The natural frequency as the peak of a :func:`resonance_envelope` (``freq``, ``p``)
+    of a series sampled every ``dt`` s, within a factor 2 of ``estimate`` (Hz), the
+    tangent-stiffness estimate, and below 0.9 of the Nyquist frequency. A spectral figure,
+    as the paper reads its own, to stand beside that estimate."""
     if not np.isfinite(estimate) or estimate <= 0.0:
         return float("nan")
-    nperseg = min(len(a), max(int(round(0.05 / dt)), 16))
-    freq, p = signal.welch(a - a.mean(), fs=1.0 / dt, nperseg=nperseg)
     band = np.flatnonzero((freq >= 0.5 * estimate) & (freq <= min(2.0 * estimate, 0.45 / dt)))
     if band.size == 0:
         return float("nan")
@@ -178,11 +199,13 @@ def natural_frequency_peak(a: np.ndarray, dt: float, estimate: float) -> float:
     return float(freq[i] + offset * (freq[1] - freq[0]))
 
 
-def metrics(steady: dict[str, np.ndarray], parameters: dict[str, float], dt: float) -> dict[str, float]:
+def metrics(steady: dict[str, np.ndarray], parameters: dict[str, float], dt: float,
+            envelopes: dict[str, np.ndarray]) -> dict[str, float]:
     """Vibration, stiffness and load figures of the steady part of a run, with the run's
     own rotor mass ``parameters['M']``: for δ, v and a per axis the RMS about the mean
-    (the standard deviation) and the peak |x − mean|, and both over the three axes; the tangent-stiffness natural frequency f_n
-    and, in the light regime, the spectral peak f_peak near it."""
+    (the standard deviation) and the peak |x − mean|, and both over the three axes; the
+    tangent-stiffness natural frequency f_n, and the spectral peak f_peak near it in the
+    accelerations' ``envelopes`` (:func:`resonance_envelope`, sampled every ``dt`` s)."""
     m: dict[str, float] = {}
     mass = parameters["M"]
     for ax in AXES:
@@ -196,7 +219,7 @@ def metrics(steady: dict[str, np.ndarray], parameters: dict[str, float], dt: flo
         kt = float(np.mean(steady[f"kt_{ax}"]))
         m[f"kt_{ax}"] = kt
         m[f"f_n_{ax}"] = math.sqrt(max(kt, 0.0) / mass) / (2.0 * math.pi)
-        m[f"f_peak_{ax}"] = natural_frequency_peak(steady[f"a_{ax}"], dt, m[f"f_n_{ax}"])
+        m[f"f_peak_{ax}"] = natural_frequency_peak(envelopes["freq"], envelopes[f"a_{ax}"], m[f"f_n_{ax}"], dt)
     for key in ("delta", "v", "a"):
         for stat in ("rms", "peak"):
             m[f"{stat}_{key}"] = math.sqrt(sum(m[f"{stat}_{key}_{ax}"] ** 2 for ax in AXES))

@@ -128,33 +128,19 @@ def orbit_figure(study: Study, runs: list[dict], regime: Regime, out: Path) -> l
             _write_csv(out / f"{study.name}_{regime.tag}_orbit.csv", header, columns, digits=5)]
 
 
-def _grid_lines(bases: dict[str, float], f_max: float) -> list[tuple[float, str]]:
-    """k·ω_cN_b + m·ω_s (|k| ≤ 3, |m| ≤ 3) in (0, f_max], with their names."""
-    out = []
-    for k in range(0, 4):
-        for m in range(-3, 4):
-            hz = k * bases["ball_pass"] + m * bases["shaft"]
-            if 0.5 < hz <= f_max and (k, m) != (0, 0):
-                out.append((hz, analysis.line_name({"ball_pass": k, "shaft": m} if k else {"shaft": m})))
-    return out
+def _grid_lines(bases: dict[str, float], f_max: float) -> list[float]:
+    """k·ω_cN_b + m·ω_s (0 ≤ k ≤ 3, |m| ≤ 3) in (0.5 Hz, f_max]."""
+    return [hz for line, hz, _ in analysis.combinations(bases, wave_multiples=())
+            if line.get("ball_pass", 0) >= 0 and 0.5 < hz <= f_max]
 
 
 def _label_for(hz: float, bases: dict[str, float], df: float) -> str:
     """The name of the simplest line within 2 bins of ``hz``: j·(a wave line) + k·ω_cN_b +
-    m·ω_s with |j| ≤ 2, |k|, |m| ≤ 3, the fewest terms first; else its frequency alone."""
+    m·ω_s with 1 ≤ j ≤ 2, |k|, |m| ≤ 3, the fewest terms first; else its frequency alone."""
     best = None
-    waves = [None] + [(w, j) for w in ("inner_wave", "inner_pass", "outer_pass") if bases[w] for j in (1, 2)]
-    for wave in waves:
-        for k in range(-3, 4):
-            for m in range(-3, 4):
-                line = {"ball_pass": k, "shaft": m} | ({wave[0]: wave[1]} if wave else {})
-                line = {n: c for n, c in line.items() if c}
-                if not line:
-                    continue
-                f = analysis.line_frequency(line, bases)
-                order = abs(k) + abs(m) + (wave[1] if wave else 0)
-                if f > 0 and abs(f - hz) <= 2 * df and (best is None or order < best[0]):
-                    best = (order, analysis.line_name(line))
+    for line, f, order in analysis.combinations(bases, wave_multiples=(1, 2)):
+        if f > 0 and abs(f - hz) <= 2 * df and (best is None or order < best[0]):
+            best = (order, analysis.line_name(line))
     return f"{best[1]} = {hz:.1f} Hz" if best else f"{hz:.1f} Hz (unnamed)"
 
 
@@ -187,7 +173,7 @@ def spectra_figure(study: Study, runs: list[dict], regime: Regime, out: Path) ->
             low, high = np.percentile(db[band], 5), db[band].max()
             a.set_ylim(low - 5, high + 12)
             # The marker grid as one collection: a line artist each would cost seconds.
-            a.vlines([hz for hz, _ in _grid_lines(bases, F_NARROW)], 0, 1, transform=a.get_xaxis_transform(),
+            a.vlines(_grid_lines(bases, F_NARROW), 0, 1, transform=a.get_xaxis_transform(),
                      colors="0.6", lw=0.4, linestyles=":", zorder=0)
             for k, p in enumerate(_top_peaks(freq, amp, band)):
                 # Labels of lines in the right third open to the left, to stay inside the panel.

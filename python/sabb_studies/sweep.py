@@ -153,11 +153,7 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
         freq, amp = analysis.amplitude_spectrum(steady[f"a_{ax}"], dt)
         spectra["freq"] = freq
         spectra[f"a_{ax}"] = amp
-        a = steady[f"a_{ax}"]
-        # The resonances' envelope (50 ms segments, 20 Hz): the natural-frequency peaks
-        # stand out of it, where 1 Hz bins would draw the dense combination lines as a band.
-        welch["freq"], welch[f"a_{ax}"] = signal.welch(a - a.mean(), fs=1.0 / dt,
-                                                       nperseg=min(len(a), max(int(round(0.05 / dt)), 16)))
+        welch["freq"], welch[f"a_{ax}"] = analysis.resonance_envelope(steady[f"a_{ax}"], dt)
     t = result["time"]
     # Two shaft revolutions at the final speed (0.25 s at 50 rad/s), at least 0.1 s.
     revolutions = 2.0 * 2.0 * np.pi / case.omega if case.omega > 0 else 0.25
@@ -169,7 +165,7 @@ def reduce_run(case: Case, fmu_path: str, transient: float) -> dict:
         "sigma": meta.get("sigma"),
         "value": meta.get("value"),
         "parameters": parameters,
-        "metrics": analysis.metrics(steady, parameters, dt),
+        "metrics": analysis.metrics(steady, parameters, dt, welch),
         "static": {k: float(result[k][0]) for k in ("kt_x", "kt_y", "kt_z", "delta_x", "delta_y", "delta_z")},
         "spectra": spectra,
         "welch": welch,
