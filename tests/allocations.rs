@@ -92,8 +92,8 @@ fn stepping_getting_and_setting_allocate_nothing() {
                 assert_eq!(fmi2DoStep(c, t, 1e-3, 1), 0);
                 assert_eq!(fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()), 0);
             }
-            // Communication steps of 1e-5 s under a constant load: the W-steps of the
-            // default integrator.
+            // Communication steps of 1e-5 s under a constant load: the steps taken ahead
+            // and their interpolants, and the W-steps, of the default integrator.
             for n in 0..300 {
                 let t = 0.2 + n as f64 * 1e-5;
                 assert_eq!(fmi2SetReal(c, [vr::F_Y].as_ptr(), 1, [2199.0].as_ptr()), 0);

@@ -577,42 +577,64 @@ fn fmu_state_round_trips_continue_bit_identically_and_bad_blobs_are_refused() {
     assert_eq!(fmu.set_state(other), ERROR);
 }
 
-/// The same at communication steps of 1e-5 s, where most steps are W-steps that reuse
-/// the linearization of an earlier step: the state carries it, so a restored instance
+/// The same at communication steps of 1e-5 s, where most communication points lie inside
+/// a step taken ahead and are read from its interpolant, and the integrator carries the
+/// linearization of an earlier step for its W-steps; and at 1e-4 s, where each
+/// communication point is stepped to: the state carries all of it, so a restored instance
 /// continues bit for bit.
 #[test]
-fn fmu_state_round_trips_continue_bit_identically_between_w_steps() {
-    let fmu = Fmu::new("w-steps");
+fn fmu_state_round_trips_continue_bit_identically_inside_steps_taken_ahead() {
+    round_trips_continue_bit_identically(1e-5, |evaluations, steps, points| {
+        // Measured: 0.39 evaluations per communication point (4.2 before steps were taken
+        // ahead), 14 steps for the 300 points.
+        let per_point = evaluations / points;
+        println!("1e-5 s: {per_point:.2} evaluations per communication point, {steps} steps");
+        assert!(per_point < 1.5, "{per_point} evaluations per communication point: no step was taken ahead");
+        assert!(steps < points / 4.0, "{steps} steps for {points} communication points");
+    });
+    round_trips_continue_bit_identically(1e-4, |evaluations, steps, points| {
+        println!("1e-4 s: {:.2} evaluations per communication point, {steps} steps", evaluations / points);
+    });
+}
+
+/// Runs sabb.fmu at communication step `h`, saves its state, runs 300 more points (the
+/// work done there goes to `check`: evaluations, steps, points), and checks that the
+/// state restored, and serialized and read back, continues bit for bit.
+fn round_trips_continue_bit_identically(h: f64, check: impl Fn(f64, f64, f64)) {
+    let fmu = Fmu::new("steps ahead");
     assert_eq!(fmu.set(&[("sigma", 0.0025), ("e", 0.02), ("F_y", 2000.0), ("F_z", 40.0), ("omega_s", 50.0)]), OK);
     fmu.initialize();
     let outputs = real_outputs();
+    let points = 300;
     let run = |f: &Fmu, t0: f64| -> Vec<u64> {
         let mut bits = Vec::new();
-        for n in 0..300 {
+        for n in 0..points {
             // The load set again unchanged: a changing one would start a transient at every
-            // communication point, and the W-steps would not pass.
+            // communication point, and neither would pay.
             assert_eq!(f.set(&[("F_y", 2000.0)]), OK);
-            assert_eq!(f.step(t0 + n as f64 * 1e-5, 1e-5), OK);
+            assert_eq!(f.step(t0 + n as f64 * h, h), OK);
             bits.extend(f.get_vrs(&outputs).1.iter().map(|v| v.to_bits()));
         }
         bits
     };
+    // Saved at a communication point that is not the end of a step (0.0031 s at 1e-5 s:
+    // the steps are about 1e-4 s long).
     run(&fmu, 0.0);
+    assert_eq!(fmu.step(points as f64 * h, h), OK);
+    let t0 = (points + 1) as f64 * h;
     let counts = |f: &Fmu| f.get(&["solver_rhs_evaluations", "solver_steps"]).1;
     let (s, state) = fmu.get_state();
     assert_eq!(s, OK);
     let start = counts(&fmu);
-    let first = run(&fmu, 3e-3);
+    let first = run(&fmu, t0);
     let end = counts(&fmu);
-    // W-steps ran: about 4 evaluations a step, against 6 for RODAS4P.
-    let per_step = (end[0] - start[0]) / (end[1] - start[1]);
-    assert!(per_step < 5.0, "{per_step} evaluations per step: the W-steps did not run");
+    check(end[0] - start[0], end[1] - start[1], points as f64);
     assert_eq!(fmu.set_state(state), OK);
-    assert_eq!(run(&fmu, 3e-3), first, "get/set continues bit for bit");
+    assert_eq!(run(&fmu, t0), first, "get/set continues bit for bit");
     let (s, restored) = fmu.deserialize(&fmu.serialize(state));
     assert_eq!(s, OK);
     assert_eq!(fmu.set_state(restored), OK);
-    assert_eq!(run(&fmu, 3e-3), first, "serialize/deserialize continues bit for bit");
+    assert_eq!(run(&fmu, t0), first, "serialize/deserialize continues bit for bit");
 }
 
 fn scenario(name: &str, seed: u64) -> Vec<u64> {

@@ -110,6 +110,12 @@ impl Evaluation {
         self.restoring_force + self.damping.component_mul(v)
     }
 
+    /// Whether the ball forces, the tangent stiffness and the acceleration are finite:
+    /// every output is, when the state is too.
+    pub fn finite(&self) -> bool {
+        [self.restoring_force, self.acceleration, self.tangent_diagonal].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+
     /// y' = f(t, y) at the state y and inputs u it was evaluated at.
     #[inline]
     pub fn state_derivative(&self, y: &State, u: &Inputs) -> State {

@@ -261,27 +261,14 @@ impl FmuInstance for Instance {
             s.ensure_simulation()?;
             let (inputs, rates) = (s.inputs, s.rates);
             let sim = s.sim.as_mut().ok_or_else(|| refuse("the FMU was not initialized"))?;
-            let before = sim.snapshot().clone();
+            // A failed step leaves the simulation as it was; only new inputs need undoing.
+            let before = sim.inputs_would_change(&inputs, &rates).then(|| sim.snapshot().clone());
             sim.set_inputs(inputs, rates);
-            let result = sim.advance_to(t_end);
-            let failure = match result {
+            let failure = match sim.advance_to(t_end) {
                 Err(e) => Some(e.to_string()),
                 Ok(()) => {
-                    // Every output is finite when the state, the ball forces and the
-                    // acceleration are (one contact evaluation, kept for the outputs);
-                    // the rest is computed when a master asks for it.
-                    let after = sim.inputs().value;
-                    let e = sim.evaluation(&after);
-                    let finite = sim.state().iter().all(|x| x.is_finite())
-                        && [e.restoring_force, e.acceleration, e.tangent_diagonal]
-                            .iter()
-                            .all(|v| v.iter().all(|x| x.is_finite()));
-                    if finite {
-                        s.inputs = after;
-                        None
-                    } else {
-                        Some(format!("the outputs at t = {t_end} are not finite"))
-                    }
+                    s.inputs = sim.inputs().value;
+                    None
                 }
             };
             match failure {
@@ -291,7 +278,7 @@ impl FmuInstance for Instance {
                     Ok(Status::Ok)
                 }
                 Some(reason) => {
-                    if let Some(sim) = s.sim.as_mut() {
+                    if let (Some(sim), Some(before)) = (s.sim.as_mut(), before) {
                         sim.restore(&before);
                     }
                     s.core.phase = Phase::StepFailed;

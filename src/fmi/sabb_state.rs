@@ -5,8 +5,8 @@
 use std::any::Any;
 
 use crate::bearing::{BearingParams, InputRamp, Inputs};
-use crate::simulation::{Snapshot, Solver, SolverSettings};
-use crate::solver::Stats;
+use crate::simulation::{Ahead, Snapshot, Solver, SolverSettings};
+use crate::solver::{Rosenbrock, Stats, StepSpan};
 
 use super::core::{Phase, Snapshot as SavedSnapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
@@ -149,6 +149,22 @@ impl FmuState {
                 ] {
                     e.u64(v);
                 }
+                match &s.ahead {
+                    None => e.u8(0),
+                    Some(a) => {
+                        e.u8(1);
+                        let span = &a.span;
+                        e.f64(span.t0);
+                        e.state(&span.y0);
+                        e.state(&span.f0);
+                        e.f64(span.t1);
+                        e.state(&span.y1);
+                        e.state(&span.f1);
+                        a.solver.save(e);
+                    }
+                }
+                e.f64(s.span_limit);
+                e.u8(s.inputs_changed as u8);
             }
         }
     }
@@ -183,7 +199,34 @@ impl FmuState {
                     rhs_evaluations: d.u64()?,
                     jacobian_evaluations: d.u64()?,
                 };
-                Some(Snapshot { time, state, inputs, solver, stats })
+                let ahead = match d.u8()? {
+                    0 => None,
+                    1 => {
+                        let span = StepSpan {
+                            t0: d.f64()?,
+                            y0: d.state()?,
+                            f0: d.state()?,
+                            t1: d.f64()?,
+                            y1: d.state()?,
+                            f1: d.state()?,
+                        };
+                        if !(span.t0 < span.t1 && span.holds(time)) {
+                            return Err("the serialized step taken ahead does not hold the serialized time");
+                        }
+                        Some(Ahead { span, solver: Rosenbrock::restore(d)? })
+                    }
+                    _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+                };
+                let span_limit = d.f64()?;
+                if span_limit.is_nan() || span_limit <= 0.0 {
+                    return Err("the serialized longest step ahead is not positive");
+                }
+                let inputs_changed = match d.u8()? {
+                    0 => false,
+                    1 => true,
+                    _ => return Err("a flag in the serialized state is neither 0 nor 1"),
+                };
+                Some(Snapshot { time, state, inputs, solver, stats, ahead, span_limit, inputs_changed })
             }
             _ => return Err("a flag in the serialized state is neither 0 nor 1"),
         };

@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 use crate::bearing::contact::Angles;
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity, N_STATES};
 use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, SpallProfile, State};
-use crate::solver::{Bdf, Integrator, Rk4, Rosenbrock, SolverError, Stats};
+use crate::solver::{Bdf, Integrator, OdeProblem, Rk4, Rosenbrock, SolverError, Stats, StepSpan};
 
 mod problem;
 
@@ -71,6 +71,10 @@ impl SolverSettings {
 pub enum SimulationError {
     Bearing(BearingError),
     Solver(SolverError),
+    /// A step ended where an output is not finite.
+    NonFiniteOutputs {
+        t: f64,
+    },
 }
 
 impl fmt::Display for SimulationError {
@@ -78,6 +82,7 @@ impl fmt::Display for SimulationError {
         match self {
             SimulationError::Bearing(e) => e.fmt(f),
             SimulationError::Solver(e) => e.fmt(f),
+            SimulationError::NonFiniteOutputs { t } => write!(f, "the outputs at t = {t} are not finite"),
         }
     }
 }
@@ -123,6 +128,25 @@ pub struct Snapshot {
     pub inputs: InputRamp,
     pub solver: Solver,
     pub stats: Stats,
+    /// The step taken past `time` with the inputs of now, if any (see [`Ahead`]).
+    pub ahead: Option<Ahead>,
+    /// The longest step to take ahead (s), set by how well the last ones interpolated.
+    pub span_limit: f64,
+    /// Whether the inputs changed at `time`: where they change at every communication
+    /// point (a coupled rotor's forces), a step taken ahead would be dropped at the next.
+    pub inputs_changed: bool,
+}
+
+/// A step the integrator took past the current time, with the current inputs, because the
+/// master's communication step is shorter than the step the error control allows: the
+/// communication points inside it are read from its interpolant ([`StepSpan`]) instead of
+/// being stepped to one by one. `solver` is the integrator as the step left it; the
+/// snapshot's own integrator is as it was at the step's start, for when the inputs
+/// change before the step's end and the step is dropped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ahead {
+    pub span: StepSpan<N_STATES>,
+    pub solver: Rosenbrock<N_STATES>,
 }
 
 /// A bearing being simulated.
@@ -185,6 +209,9 @@ impl Simulation {
             inputs: ramp,
             solver: settings.build(bearing.params()),
             stats: Stats::default(),
+            ahead: None,
+            span_limit: f64::INFINITY,
+            inputs_changed: false,
         };
         Ok(Self { bearing, now, cache: ProblemCache::default(), derived: Derived::default() })
     }
@@ -221,11 +248,20 @@ impl Simulation {
         &self.now.inputs
     }
 
+    /// Whether [`Simulation::set_inputs`] with these would change the inputs (and so drop
+    /// what the integrator carries across them).
+    pub fn inputs_would_change(&self, value: &Inputs, rate: &Inputs) -> bool {
+        let current = &self.now.inputs;
+        value != &current.at(self.now.time) || rate != &current.rate
+    }
+
     /// Sets the inputs at the current time and their rates over the coming steps.
     pub fn set_inputs(&mut self, value: Inputs, rate: Inputs) {
-        let current = &self.now.inputs;
-        if value != current.at(self.now.time) || rate != current.rate {
+        self.now.inputs_changed = self.inputs_would_change(&value, &rate);
+        if self.now.inputs_changed {
             self.now.solver.inputs_jumped();
+            // Taken with the inputs of before.
+            self.now.ahead = None;
         }
         self.now.inputs = InputRamp { t0: self.now.time, value, rate };
     }
@@ -241,36 +277,165 @@ impl Simulation {
     }
 
     /// Advances by h: inputs follow their ramp, and are left at their value at the new time.
-    /// On error the simulation is left as it was.
-    pub fn advance(&mut self, h: f64) -> Result<(), SolverError> {
+    /// On error (the integrator's, or an output that is not finite at the new time) the
+    /// simulation is left as it was.
+    pub fn advance(&mut self, h: f64) -> Result<(), SimulationError> {
         self.advance_to(self.now.time + h)
     }
 
     /// Advances to `t_end` (see [`Simulation::advance`]).
-    pub fn advance_to(&mut self, t_end: f64) -> Result<(), SolverError> {
+    pub fn advance_to(&mut self, t_end: f64) -> Result<(), SimulationError> {
         self.advance_observed(t_end, None)
     }
 
     /// [`Simulation::advance_to`], telling `observer` the time and state at the end of
     /// every step the integrator takes.
-    pub fn advance_observed(&mut self, t_end: f64, observer: Option<&dyn Fn(f64, &State)>) -> Result<(), SolverError> {
+    pub fn advance_observed(
+        &mut self,
+        t_end: f64,
+        observer: Option<&dyn Fn(f64, &State)>,
+    ) -> Result<(), SimulationError> {
+        let ramp = self.now.inputs;
+        let inputs_after = InputRamp { t0: t_end, value: ramp.at(t_end), rate: ramp.rate };
+        // Inside the step taken ahead: its interpolant, and nothing to copy.
+        if let Some(a) = self.now.ahead.as_ref().filter(|a| observer.is_none() && t_end < a.span.t1) {
+            if t_end > self.now.time {
+                let y = a.span.at(t_end);
+                if !y.iter().all(|x| x.is_finite()) {
+                    return Err(SimulationError::NonFiniteOutputs { t: t_end });
+                }
+                self.now.time = t_end;
+                self.now.state = y;
+                self.now.inputs = inputs_after;
+                self.now.inputs_changed = false;
+                return Ok(());
+            }
+        }
         let mut t = self.now.time;
         let mut y = self.now.state;
         let mut solver = self.now.solver.clone();
         let mut stats = self.now.stats;
-        if self.bearing.has_spall() {
-            self.integrate_past_spalls(&mut solver, &mut t, &mut y, t_end, &mut stats, observer)?;
-        } else {
-            let problem = BearingProblem::new(&self.bearing, self.now.inputs, &self.cache).observed_by(observer);
-            solver.integrate(&problem, &mut t, &mut y, t_end, &mut stats)?;
+        let mut ahead = self.now.ahead.clone();
+        let mut span_limit = self.now.span_limit;
+        match &mut solver {
+            _ if self.bearing.has_spall() => {
+                self.integrate_past_spalls(&mut solver, &mut t, &mut y, t_end, &mut stats, observer)?
+            }
+            Solver::Rosenbrock(r) if observer.is_none() => {
+                self.advance_ahead(r, &mut t, &mut y, t_end, &mut stats, &mut ahead, &mut span_limit)?
+            }
+            _ => {
+                let problem = BearingProblem::new(&self.bearing, ramp, &self.cache).observed_by(observer);
+                solver.integrate(&problem, &mut t, &mut y, t_end, &mut stats)?
+            }
+        }
+        // Every output is finite when the state, the ball forces and the acceleration
+        // are: one contact evaluation, kept for the outputs and for the next step's first
+        // stage. Inside a step taken ahead, whose ends were checked when it was taken,
+        // the state's being finite: it lies on a cubic between two finite states.
+        let inside = ahead.as_ref().is_some_and(|a| a.span.holds(t_end));
+        let u = inputs_after.value;
+        let finite = y.iter().all(|x| x.is_finite())
+            && (inside
+                || cached(&self.derived.evaluation, &y, &u, || {
+                    BearingProblem::new(&self.bearing, ramp, &self.cache).evaluation(&y, &u)
+                })
+                .finite());
+        if !finite {
+            return Err(SimulationError::NonFiniteOutputs { t: t_end });
         }
         self.now.time = t_end;
         self.now.state = y;
         self.now.solver = solver;
         self.now.stats = stats;
-        let ramp = self.now.inputs;
-        self.now.inputs = InputRamp { t0: t_end, value: ramp.at(t_end), rate: ramp.rate };
+        self.now.ahead = ahead;
+        self.now.span_limit = span_limit;
+        self.now.inputs = inputs_after;
+        self.now.inputs_changed = false;
         Ok(())
+    }
+
+    /// Advances to `t_end` with RODAS4P, through a step taken ahead ([`Ahead`]) wherever
+    /// the communication step is at most [`LOOK_AHEAD_FRACTION`] of the step the
+    /// controller proposes and the inputs did not change at this communication point: the
+    /// state at `t_end` is then the step's interpolant, and the step is kept for the
+    /// communication points to come. The step also ends where a ball comes into or out
+    /// of contact, so no interpolant spans a kink. A step whose interpolant errs by more
+    /// than the tolerance at its midpoint, where a cubic Hermite interpolant errs most
+    /// ([`StepSpan::midpoint_defect`]), is not used, and `span_limit` shortens the next
+    /// ones; a step ahead that fails, or whose end is not finite, is dropped. Where no
+    /// step is taken ahead, `t_end` is stepped to as usual.
+    #[allow(clippy::too_many_arguments)]
+    fn advance_ahead(
+        &self,
+        solver: &mut Rosenbrock<N_STATES>,
+        t: &mut f64,
+        y: &mut State,
+        t_end: f64,
+        stats: &mut Stats,
+        ahead: &mut Option<Ahead>,
+        span_limit: &mut f64,
+    ) -> Result<(), SolverError> {
+        let problem = BearingProblem::new(&self.bearing, self.now.inputs, &self.cache);
+        // f at the end of the step just passed: the start of the next.
+        let mut f_start = None;
+        let communication_step = t_end - *t;
+        loop {
+            if let Some(a) = ahead.take() {
+                if t_end < a.span.t1 {
+                    *y = a.span.at(t_end);
+                    *t = t_end;
+                    *ahead = Some(a);
+                    return Ok(());
+                }
+                (*t, *y, f_start) = (a.span.t1, a.span.y1, Some(a.span.f1));
+                *solver = a.solver;
+                if *t == t_end {
+                    return Ok(());
+                }
+            }
+            // A step ahead costs more than a step (two more evaluations, for its end and its
+            // midpoint): it pays where it holds two communication points or more, and not
+            // where the inputs change at every point (a coupled rotor's forces) and each
+            // step ahead would be dropped at the next.
+            if self.now.inputs_changed || communication_step > LOOK_AHEAD_FRACTION * solver.proposed_step() {
+                return solver.integrate(&problem, t, y, t_end, stats);
+            }
+            if t_end - *t >= *span_limit {
+                // The limit was set where the solution was hard to interpolate; it eases
+                // off while it keeps steps from being taken ahead.
+                *span_limit *= SPAN_LIMIT_EASING;
+                return solver.integrate(&problem, t, y, t_end, stats);
+            }
+            let f0 = f_start.take().unwrap_or_else(|| {
+                stats.rhs_evaluations += 1;
+                problem.rhs(*t, y)
+            });
+            let (mut after, mut t1, mut y1) = (solver.clone(), *t, *y);
+            let end = after.step(&problem, &mut t1, &mut y1, *t + *span_limit, stats).ok().and_then(|()| {
+                stats.rhs_evaluations += 1;
+                let u = problem.inputs.at(t1);
+                let e = problem.evaluation(&y1, &u);
+                e.finite().then(|| e.state_derivative(&y1, &u))
+            });
+            let Some(f1) = end else {
+                return solver.integrate(&problem, t, y, t_end, stats);
+            };
+            let span = StepSpan { t0: *t, y0: *y, f0, t1, y1, f1 };
+            let mid = span.midpoint();
+            stats.rhs_evaluations += 1;
+            let defect = span.midpoint_defect(&problem.rhs(mid, &span.at(mid)));
+            let ratio = after.error_norm(&span.y0, &span.y1, &defect) / INTERPOLATION_TOLERANCE;
+            let h = t1 - *t;
+            let factor = (SAFETY / ratio.max(1e-10).sqrt().sqrt()).clamp(0.2, 2.0);
+            if ratio > 1.0 {
+                *span_limit = h * factor.min(SAFETY);
+                return solver.integrate(&problem, t, y, t_end, stats);
+            }
+            // A step the limit did not cut short says nothing against the limit.
+            *span_limit = if h < 0.99 * *span_limit { span_limit.max(h * factor) } else { h * factor };
+            *ahead = Some(Ahead { span, solver: after });
+        }
     }
 
     /// Integrates to `t_end` one stretch at a time, each ending where a ball reaches an edge
@@ -334,6 +499,17 @@ impl Simulation {
     }
 }
 
+/// How far off at its midpoint, in the error control's norm, the interpolant of a step
+/// taken ahead may be (1: the tolerance; docs/tuning.md).
+const INTERPOLATION_TOLERANCE: f64 = 1.0;
+/// Steps are taken ahead for communication steps up to this fraction of the step the
+/// controller proposes (docs/tuning.md).
+const LOOK_AHEAD_FRACTION: f64 = 0.5;
+/// How fast the limit on steps taken ahead eases off, per communication step it blocks.
+const SPAN_LIMIT_EASING: f64 = 2.0;
+/// The step-size controller's safety factor, for the limit on steps taken ahead.
+const SAFETY: f64 = 0.9;
+
 /// The shortest stretch of time [`Simulation::integrate_past_spalls`] integrates (s): an
 /// edge closer than that to where a stretch starts is the start itself.
 const MIN_STRETCH: f64 = 1e-12;
@@ -394,5 +570,36 @@ fn outputs_from(bearing: &Bearing, y: &State, u: &Inputs, angles: &Angles, e: &E
         cage_speed: bearing.cage_speed(u.omega_s),
         loaded_balls: summary.loaded_balls,
         max_contact_load: summary.max_load,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// At communication steps of 1e-5 s under a held load, most communication points are
+    /// read from steps taken ahead; under a load that changes at every point, none is
+    /// taken, and each point is stepped to. Measured: 78 steps for 1000 points held; 6008
+    /// changing by 1 N at every point, each change a transient of the fast root.
+    #[test]
+    fn steps_are_taken_ahead_only_while_the_inputs_are_held() {
+        let params = BearingParams { e: 0.02, ..Default::default() };
+        let held = Inputs { force: Vector3::new(0.0, 2000.0, 40.0), omega_s: 50.0 };
+        let mut sim = Simulation::at_equilibrium(params, held, SolverSettings::default(), 0.0).unwrap();
+        let mut run = |from: usize, load: &dyn Fn(usize) -> Inputs| {
+            let before = sim.stats().accepted_steps;
+            for i in from..from + 1000 {
+                sim.set_inputs(load(i), Inputs::default());
+                sim.advance_to(i as f64 * 1e-5).unwrap();
+            }
+            (sim.stats().accepted_steps - before, sim.snapshot().ahead.is_some())
+        };
+        run(1, &|_| held);
+        let (steps_held, _) = run(1001, &|_| held);
+        let changing = |i: usize| Inputs { force: Vector3::new(0.0, 2000.0 + (i % 2) as f64, 40.0), ..held };
+        let (steps_changing, ahead) = run(2001, &changing);
+        println!("{steps_held} steps held, {steps_changing} changing");
+        assert!(steps_held < 200, "{steps_held} steps for 1000 points under a held load");
+        assert!(steps_changing >= 1000 && !ahead, "{steps_changing} steps for 1000 points, a step ahead kept: {ahead}");
     }
 }

@@ -7,11 +7,13 @@ mod bdf;
 mod linear;
 mod rk4;
 mod rosenbrock;
+mod span;
 
 pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
 pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rosenbrock;
+pub use span::StepSpan;
 
 use std::fmt;
 

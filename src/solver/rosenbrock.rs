@@ -347,7 +347,9 @@ impl<const N: usize> Rosenbrock<N> {
         })
     }
 
-    fn error_norm(&self, y: &Vector<N>, y_new: &Vector<N>, err: &Vector<N>) -> f64 {
+    /// The error `err` of a step from y to y_new in the weighted RMS norm of the error
+    /// control: 1 is the tolerance.
+    pub fn error_norm(&self, y: &Vector<N>, y_new: &Vector<N>, err: &Vector<N>) -> f64 {
         let mut sum = 0.0;
         for i in 0..N {
             let w = self.atol[i] + self.rtol * y[i].abs().max(y_new[i].abs());
@@ -399,8 +401,9 @@ impl<const N: usize> Rosenbrock<N> {
     }
 
     /// A W-step (see [`ROS34PW2`]) of size h from (t, y) with the kept linearization:
-    /// the new state if the step is finite, within the tolerance and free of switches,
-    /// `None` (counted as rejected) if not.
+    /// the new state and its error norm as a fraction of [`W_STEP_MAX_ERROR`] if the step
+    /// is finite, within the tolerance and free of switches, `None` (counted as rejected)
+    /// if not.
     fn w_step<P: OdeProblem<N>>(
         &self,
         problem: &P,
@@ -408,41 +411,62 @@ impl<const N: usize> Rosenbrock<N> {
         y: &Vector<N>,
         h: f64,
         stats: &mut Stats,
-    ) -> Option<Vector<N>>
+    ) -> Option<(Vector<N>, f64)>
     where
         Const<N>: Factorizable,
     {
         let kept = self.kept.as_ref()?;
         stats.rhs_evaluations += 1;
         let lin = Linearization { f: problem.rhs(t, y), dfdy: kept.dfdy, dfdt: kept.dfdt };
-        let accepted = Self::attempt(&ROS34PW2.tableau, problem, t, y, h, &lin, stats).filter(|(y_new, k)| {
+        let accepted = Self::attempt(&ROS34PW2.tableau, problem, t, y, h, &lin, stats).and_then(|(y_new, k)| {
             let mut err = Vector::<N>::zeros();
             for (e, k) in ROS34PW2.error.iter().zip(k) {
                 err += *e * k;
             }
-            let norm = self.error_norm(y, y_new, &err);
-            norm <= W_STEP_MAX_ERROR
-                && y_new.iter().all(|v| v.is_finite())
-                && problem.first_switch(t, y, t + h, y_new).is_none()
+            let norm = self.error_norm(y, &y_new, &err) / W_STEP_MAX_ERROR;
+            (norm <= 1.0 && y_new.iter().all(|v| v.is_finite()) && problem.first_switch(t, y, t + h, &y_new).is_none())
+                .then_some((y_new, norm))
         });
         if accepted.is_none() {
             stats.rejected_steps += 1;
         }
-        accepted.map(|(y_new, _)| y_new)
+        accepted
     }
 }
 
-impl<const N: usize> Integrator<N> for Rosenbrock<N>
+impl<const N: usize> Rosenbrock<N>
 where
     Const<N>: Factorizable,
 {
-    fn integrate<P: OdeProblem<N>>(
+    /// The step the controller would take next (s), within the largest step; 0 before
+    /// the first step, when it has no estimate yet.
+    pub fn proposed_step(&self) -> f64 {
+        self.next_step.min(self.max_step)
+    }
+
+    /// One accepted step from t of the size the controller chooses, never past `t_max`
+    /// (retries of rejected attempts included): where the caller, not a communication
+    /// point, decides how far to go (see [`crate::solver::StepSpan`]).
+    pub fn step<P: OdeProblem<N>>(
+        &mut self,
+        problem: &P,
+        t: &mut f64,
+        y: &mut Vector<N>,
+        t_max: f64,
+        stats: &mut Stats,
+    ) -> Result<(), SolverError> {
+        self.advance(problem, t, y, t_max, stats, true)
+    }
+
+    /// Steps to `t_end`, or, with `one_step`, until the first accepted step.
+    fn advance<P: OdeProblem<N>>(
         &mut self,
         problem: &P,
         t: &mut f64,
         y: &mut Vector<N>,
         t_end: f64,
         stats: &mut Stats,
+        one_step: bool,
     ) -> Result<(), SolverError> {
         if self.next_step <= 0.0 || !self.next_step.is_finite() {
             self.next_step = 1e-6;
@@ -474,12 +498,20 @@ where
             if h == remaining && !retrying && linearization.is_none() && self.kept.is_some() {
                 if self.w_wait > 0 {
                     self.w_wait -= 1;
-                } else if let Some(y_new) = self.w_step(problem, *t, y, h, stats) {
+                } else if let Some((y_new, norm)) = self.w_step(problem, *t, y, h, stats) {
                     self.w_backoff = 0;
+                    // Cut short by t_end, it says nothing against the planned size; its
+                    // error may say that a larger one will do (after a step that landed on
+                    // a switch, the plan is that short step's).
+                    let factor = (SAFETY / quartic_root(norm.max(1e-10))).min(MAX_FACTOR);
+                    self.next_step = self.next_step.max(h * factor);
                     *y = y_new;
                     *t = t_end;
                     stats.accepted_steps += 1;
                     problem.step_accepted(*t, y);
+                    if one_step {
+                        break;
+                    }
                     continue;
                 } else {
                     self.w_backoff = (2 * self.w_backoff).clamp(1, MAX_W_BACKOFF);
@@ -546,6 +578,9 @@ where
                 linearization = None;
                 // A step cut short to land on t_end says nothing against the planned size.
                 self.next_step = if h < planned { planned.max(h * factor) } else { h * factor };
+                if one_step {
+                    break;
+                }
             } else {
                 stats.rejected_steps += 1;
                 retrying = true;
@@ -558,6 +593,22 @@ where
         } else {
             Err(SolverError::NonFinite { t: *t })
         }
+    }
+}
+
+impl<const N: usize> Integrator<N> for Rosenbrock<N>
+where
+    Const<N>: Factorizable,
+{
+    fn integrate<P: OdeProblem<N>>(
+        &mut self,
+        problem: &P,
+        t: &mut f64,
+        y: &mut Vector<N>,
+        t_end: f64,
+        stats: &mut Stats,
+    ) -> Result<(), SolverError> {
+        self.advance(problem, t, y, t_end, stats, false)
     }
 }
 
