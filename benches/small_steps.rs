@@ -168,23 +168,27 @@ fn main() {
         return;
     }
     println!("\n## (f) Real-time factor against the communication step, both FMUs\n");
-    println!("`cargo bench --bench small_steps`. 1 s of F = ({}, {}, {}) N, ω_s = {OMEGA} rad/s from t = 0 (start at the static equilibrium), e = 20 mm, N_b = 11, default integrator and tolerance. Each communication step of sabb.fmu sets F and ω_s, calls fmi2DoStep and reads δ and v; wall time best of 3. Errors: max|x − x_ref| / std(x_ref) over 0.5–1 s, worst axis, against the same FMU at tolerance 1e-9 on a {FINEST:.0e} s grid, which differs from tolerance 1e-10 by the figure in the last column of its first row. Each communication step of sabb_element.fmu is one exchange (SetReal of its 7 inputs, the journal in contact; fmi2DoStep; GetReal of Ft): it integrates nothing, so its accuracy is that of its master.\n", FORCE[0], FORCE[1], FORCE[2]);
-    println!("| σ (s) | communication step (s) | sabb.fmu real-time factor | µs per communication step | err δ | err a | sabb_element.fmu real-time factor | ns per exchange | reference converged to (δ / a) |\n|---|---|---|---|---|---|---|---|---|");
+    println!("`cargo bench --bench small_steps`. 1 s of F = ({}, {}, {}) N, ω_s = {OMEGA} rad/s from t = 0 (start at the static equilibrium), e = 20 mm, N_b = 11, default integrator and tolerance. Each communication step of sabb.fmu sets F and ω_s, calls fmi2DoStep and reads δ and v; wall time best of 3. The evaluations (of the right-hand side, one contact sweep each; a step taken ahead counts its end and midpoint) and the steps are the FMU's own counters over the run, and do not depend on the machine. Errors: max|x − x_ref| / std(x_ref) over 0.5–1 s, worst axis, against the same FMU at tolerance 1e-9 on a {FINEST:.0e} s grid, which differs from tolerance 1e-10 by the figure in the last column of its first row. Each communication step of sabb_element.fmu is one exchange (SetReal of its 7 inputs, the journal in contact; fmi2DoStep; GetReal of Ft): it integrates nothing, so its accuracy is that of its master.\n", FORCE[0], FORCE[1], FORCE[2]);
+    println!("| σ (s) | communication step (s) | sabb.fmu real-time factor | µs per communication step | evaluations per communication step | steps per communication step | err δ | err a | sabb_element.fmu real-time factor | ns per exchange | reference converged to (δ / a) |\n|---|---|---|---|---|---|---|---|---|---|---|");
     for sigma in [0.0025, 2.5e-5] {
         let reference = coupled(&sabb(sigma, 1e-9), FINEST, &ACCURACY).1;
         let finer = coupled(&sabb(sigma, 1e-10), FINEST, &ACCURACY).1;
         let converged = errors(&reference, &finer, 1);
         for (i, &comm) in STEPS.iter().enumerate() {
             let w = wall(sigma, comm);
-            let samples = coupled(&sabb(sigma, 0.0), comm, &ACCURACY).1;
+            let fmu = sabb(sigma, 0.0);
+            let samples = coupled(&fmu, comm, &ACCURACY).1;
             let (eq, ea) = errors(&samples, &reference, (comm / FINEST).round() as usize);
             let n = DURATION / comm;
+            let counts = fmu.get(&["solver_rhs_evaluations", "solver_steps"]).1;
             let e = element_wall(sigma, comm);
             let conv = if i == 0 { format!("{:.0e} / {:.0e}", converged.0, converged.1) } else { String::new() };
             println!(
-                "| {sigma} | {comm:.0e} | {:.1} | {:.2} | {eq:.1e} | {ea:.1e} | {:.0} | {:.0} | {conv} |",
+                "| {sigma} | {comm:.0e} | {:.1} | {:.2} | {:.2} | {:.3} | {eq:.1e} | {ea:.1e} | {:.0} | {:.0} | {conv} |",
                 DURATION / w,
                 w / n * 1e6,
+                counts[0] / n,
+                counts[1] / n,
                 DURATION / e,
                 e / n * 1e9
             );

@@ -386,13 +386,15 @@ fn acceleration_is_accurate_at_every_cage_phase() {
     }
 }
 
-/// The accuracy of BENCHMARKS.md (f) at the communication steps 1e-3, 1e-4, 3e-5 and
-/// 1e-5 s, where the steps cut short by the master are W-steps: max|x − x_ref|/std(x_ref)
-/// over 0.5–1 s, worst axis, against tolerance 1e-10 on the 1e-5 s grid, within 1e-3 for
-/// δ and 1e-2 for a in both damping regimes. Measured (δ / a, worst over the steps):
-/// σ = 0.0025 s 2.4e-7 / 5.1e-3; σ = 2.5e-5 s 1.7e-5 / 1.9e-3. At 3e-5 s, σ = 0.0025 s,
-/// a_x was off by 2.3e-2 while steps could leave a switch in their last 0.5 %
-/// (SWITCH_TAIL).
+/// The accuracy of BENCHMARKS.md (f) at its communication steps 1e-3, 3e-4, 1e-4, 3e-5 and
+/// 1e-5 s, where the steps cut short by the master are W-steps and, at 3e-5 and 1e-5 s,
+/// most communication points are read from the interpolants of steps taken ahead:
+/// max|x − x_ref|/std(x_ref) over 0.5–1 s, worst axis, against tolerance 1e-10 on the
+/// 1e-5 s grid, within 1e-3 for δ and 1e-2 for a in both damping regimes. Measured (δ / a,
+/// worst over the steps): σ = 0.0025 s 2.4e-7 / 5.0e-3; σ = 2.5e-5 s 1.9e-5 / 2.0e-3
+/// (before the steps ahead: 2.4e-7 / 5.1e-3 and 1.7e-5 / 1.9e-3). At 3e-5 s,
+/// σ = 0.0025 s, a_x was off by 2.3e-2 while steps could leave a switch in their last
+/// 0.5 % (SWITCH_TAIL).
 #[test]
 fn accuracy_holds_at_every_communication_step() {
     const FINEST: f64 = 1e-5;
@@ -410,7 +412,8 @@ fn accuracy_holds_at_every_communication_step() {
             out
         };
         let reference = run(1e-10, FINEST);
-        for comm in [1e-3, 1e-4, 3e-5, 1e-5] {
+        let mut worst = [0.0f64; 2];
+        for comm in [1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
             let mine = run(sabb::simulation::DEFAULT_TOLERANCE, comm);
             let stride = (comm / FINEST).round() as usize;
             let n = mine.len();
@@ -420,6 +423,7 @@ fn accuracy_holds_at_every_communication_step() {
                         .map(|k| (mine[k][quantity][axis], reference[(k + 1) * stride - 1][quantity][axis]))
                         .unzip();
                     let error = relative_error(&m, &r);
+                    worst[quantity] = worst[quantity].max(error);
                     let name = ["δ", "a"][quantity];
                     assert!(
                         error <= bound,
@@ -428,5 +432,6 @@ fn accuracy_holds_at_every_communication_step() {
                 }
             }
         }
+        println!("σ = {sigma}: worst δ {:.1e}, worst a {:.1e}", worst[0], worst[1]);
     }
 }

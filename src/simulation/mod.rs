@@ -395,7 +395,7 @@ impl Simulation {
                 }
             }
             // A step ahead costs more than a step (two more evaluations, for its end and its
-            // midpoint): it pays where it holds two communication points or more, and not
+            // midpoint): it pays where it holds more than one communication point, and not
             // where the inputs change at every point (a coupled rotor's forces) and each
             // step ahead would be dropped at the next.
             if self.now.inputs_changed || communication_step > LOOK_AHEAD_FRACTION * solver.proposed_step() {
@@ -504,7 +504,7 @@ impl Simulation {
 const INTERPOLATION_TOLERANCE: f64 = 1.0;
 /// Steps are taken ahead for communication steps up to this fraction of the step the
 /// controller proposes (docs/tuning.md).
-const LOOK_AHEAD_FRACTION: f64 = 0.5;
+const LOOK_AHEAD_FRACTION: f64 = 0.75;
 /// How fast the limit on steps taken ahead eases off, per communication step it blocks.
 const SPAN_LIMIT_EASING: f64 = 2.0;
 /// The step-size controller's safety factor, for the limit on steps taken ahead.
