@@ -579,7 +579,7 @@ mod tests {
 
     /// At communication steps of 1e-5 s under a held load, most communication points are
     /// read from steps taken ahead; under a load that changes at every point, none is
-    /// taken, and each point is stepped to. Measured: 78 steps for 1000 points held; 6008
+    /// taken, and each point is stepped to. Measured: 96 steps for 1000 points held; 6008
     /// changing by 1 N at every point, each change a transient of the fast root.
     #[test]
     fn steps_are_taken_ahead_only_while_the_inputs_are_held() {
