@@ -194,6 +194,7 @@ fn main() {
             );
         }
     }
+    println!("\nThe small-step issue's targets for sabb.fmu: real-time factor ≥ 80 at 1e-4 s and ≥ 15 at 1e-5 s in both regimes, no loss at 1e-3 s; for sabb_element.fmu, ≤ 400 ns per exchange. At 3e-5 s and 1e-5 s most communication points lie inside a step taken ahead and are read from its interpolant (README, \"Model decisions and limits\"); at 1e-3 s none does.");
     println!("\nUnder a varying load, F_y = 2000 N + 100 N·sin(2π·100 Hz·t), 0.1 s after 0.2 s of start-up (wall time of one run): held over each communication step (SetReal alone; a jump at every communication point), or ramped at the rate of the last two values (fmi2SetRealInputDerivatives; canInterpolateInputs is true).\n");
     println!("| σ (s) | communication step (s) | F_y | real-time factor | evaluations per communication step | steps per communication step |\n|---|---|---|---|---|---|");
     for sigma in [0.0025, 2.5e-5] {
