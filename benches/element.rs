@@ -64,7 +64,7 @@ fn main() {
         let u = [1e-6, 17e-6 + 1e-12 * (k % 1000) as f64, 3e-6, 1e-3, -1e-3, 2e-4, 50.0];
         (g.api.fmi2SetReal)(g.c, inputs.as_ptr(), 7, u.as_ptr());
     });
-    println!("\n## (e) The force element, sabb_element.fmu, through its C ABI\n");
+    println!("\n## (g) The force element, sabb_element.fmu, through its C ABI\n");
     println!("N_b = 11, journal in contact (δ = (1, 17, 3) µm), σ = 0.0025 s; best of 5 batches of {BATCH}. `cargo bench --bench element`.\n");
     println!("| operation | ns | target (the coupling issue) |\n|---|---|---|");
     println!(
