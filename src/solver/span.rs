@@ -15,6 +15,11 @@
 
 use super::Vector;
 
+/// How finely [`StepSpan::at`] resolves the fraction of the step it reads: 2³², far
+/// below what the interpolant's error can see (a step of 1e-4 s read 2e-14 s off), far
+/// above the rounding of a communication point.
+const FRACTION_RESOLUTION: f64 = 4_294_967_296.0;
+
 /// An accepted step from (t0, y0) to (t1, y1), with f = y' at both ends.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepSpan<const N: usize> {
@@ -33,16 +38,19 @@ impl<const N: usize> StepSpan<N> {
     }
 
     /// The solution at t in [t0, t1]: the cubic Hermite interpolant, exactly y0 and y1
-    /// at the ends.
+    /// at the ends. It is read at the fraction of the step rounded to
+    /// [`FRACTION_RESOLUTION`], so that masters whose communication points differ in
+    /// their last bits (fmpy's step sizes are differences of multiples of the interval)
+    /// read the same state.
     pub fn at(&self, t: f64) -> Vector<N> {
-        if t == self.t1 {
+        let h = self.t1 - self.t0;
+        let s = ((t - self.t0) / h * FRACTION_RESOLUTION).round() / FRACTION_RESOLUTION;
+        if s >= 1.0 {
             return self.y1;
         }
-        if t == self.t0 {
+        if s <= 0.0 {
             return self.y0;
         }
-        let h = self.t1 - self.t0;
-        let s = (t - self.t0) / h;
         let r = 1.0 - s;
         // The Hermite basis: h00 = (1 + 2s)(1 − s)², h10 = s(1 − s)², h01 = s²(3 − 2s), h11 = −s²(1 − s).
         let (h00, h10, h01, h11) = ((1.0 + 2.0 * s) * r * r, s * r * r, s * s * (3.0 - 2.0 * s), -s * s * r);
@@ -95,6 +103,9 @@ mod tests {
         let mid = span.midpoint();
         let defect = span.midpoint_defect(&Vector::<2>::new(mid.cos(), -mid.sin()));
         assert!(defect.amax() < 1e-7, "{defect}");
+        // A point a few ulps off reads the same state.
+        let t = 0.3 + 0.1 * 0.37;
+        assert_eq!(span.at(t), span.at(f64::from_bits(t.to_bits() + 3)));
         assert_eq!(span.at(span.t0), span.y0);
         assert_eq!(span.at(span.t1), span.y1);
         assert!(span.holds(0.3) && span.holds(0.4) && !span.holds(0.41) && !span.holds(0.29));
