@@ -391,7 +391,7 @@ fn acceleration_is_accurate_at_every_cage_phase() {
 /// most communication points are read from the interpolants of steps taken ahead:
 /// max|x − x_ref|/std(x_ref) over 0.5–1 s, worst axis, against tolerance 1e-10 on the
 /// 1e-5 s grid, within 1e-3 for δ and 1e-2 for a in both damping regimes. Measured (δ / a,
-/// worst over the steps): σ = 0.0025 s 2.4e-7 / 5.1e-3; σ = 2.5e-5 s 1.9e-5 / 2.0e-3
+/// worst over the steps): σ = 0.0025 s 4.6e-7 / 5.1e-3; σ = 2.5e-5 s 1.9e-5 / 2.0e-3
 /// (before the steps ahead: 2.4e-7 / 5.1e-3 and 1.7e-5 / 1.9e-3). At 3e-5 s,
 /// σ = 0.0025 s, a_x was off by 2.3e-2 while steps could leave a switch in their last
 /// 0.5 % (SWITCH_TAIL).
