@@ -131,41 +131,32 @@ impl FmuState {
         e.inputs(&self.inputs);
         e.inputs(&self.rates);
         e.f64(self.last_successful_time);
-        match &self.simulation {
-            None => e.u8(0),
-            Some(s) => {
-                e.u8(1);
-                e.f64(s.time);
-                e.state(&s.state);
-                e.f64(s.inputs.t0);
-                e.inputs(&s.inputs.value);
-                e.inputs(&s.inputs.rate);
-                s.solver.save(e);
-                for v in [
-                    s.stats.accepted_steps,
-                    s.stats.rejected_steps,
-                    s.stats.rhs_evaluations,
-                    s.stats.jacobian_evaluations,
-                ] {
-                    e.u64(v);
-                }
-                match &s.ahead {
-                    None => e.u8(0),
-                    Some(a) => {
-                        e.u8(1);
-                        let span = &a.span;
-                        e.f64(span.t0);
-                        e.state(&span.y0);
-                        e.state(&span.f0);
-                        e.f64(span.t1);
-                        e.state(&span.y1);
-                        e.state(&span.f1);
-                        a.solver.save(e);
-                    }
-                }
-                e.f64(s.span_limit);
-                e.u8(s.inputs_changed as u8);
+        e.flag(self.simulation.is_some());
+        if let Some(s) = &self.simulation {
+            e.f64(s.time);
+            e.state(&s.state);
+            e.f64(s.inputs.t0);
+            e.inputs(&s.inputs.value);
+            e.inputs(&s.inputs.rate);
+            s.solver.save(e);
+            for v in
+                [s.stats.accepted_steps, s.stats.rejected_steps, s.stats.rhs_evaluations, s.stats.jacobian_evaluations]
+            {
+                e.u64(v);
             }
+            e.flag(s.ahead.is_some());
+            if let Some(a) = &s.ahead {
+                let span = &a.span;
+                e.f64(span.t0);
+                e.state(&span.y0);
+                e.state(&span.f0);
+                e.f64(span.t1);
+                e.state(&span.y1);
+                e.state(&span.f1);
+                a.solver.save(e);
+            }
+            e.f64(s.span_limit);
+            e.flag(s.inputs_changed);
         }
     }
 
@@ -186,9 +177,9 @@ impl FmuState {
         let inputs = d.inputs()?;
         let rates = d.inputs()?;
         let last_successful_time = d.f64()?;
-        let simulation = match d.u8()? {
-            0 => None,
-            1 => {
+        let simulation = match d.flag()? {
+            false => None,
+            true => {
                 let time = d.f64()?;
                 let state = d.state()?;
                 let inputs = InputRamp { t0: d.f64()?, value: d.inputs()?, rate: d.inputs()? };
@@ -199,9 +190,9 @@ impl FmuState {
                     rhs_evaluations: d.u64()?,
                     jacobian_evaluations: d.u64()?,
                 };
-                let ahead = match d.u8()? {
-                    0 => None,
-                    1 => {
+                let ahead = match d.flag()? {
+                    false => None,
+                    true => {
                         let span = StepSpan {
                             t0: d.f64()?,
                             y0: d.state()?,
@@ -215,20 +206,14 @@ impl FmuState {
                         }
                         Some(Ahead { span, solver: Rosenbrock::restore(d)? })
                     }
-                    _ => return Err("a flag in the serialized state is neither 0 nor 1"),
                 };
                 let span_limit = d.f64()?;
                 if span_limit.is_nan() || span_limit <= 0.0 {
                     return Err("the serialized longest step ahead is not positive");
                 }
-                let inputs_changed = match d.u8()? {
-                    0 => false,
-                    1 => true,
-                    _ => return Err("a flag in the serialized state is neither 0 nor 1"),
-                };
+                let inputs_changed = d.flag()?;
                 Some(Snapshot { time, state, inputs, solver, stats, ahead, span_limit, inputs_changed })
             }
-            _ => return Err("a flag in the serialized state is neither 0 nor 1"),
         };
         Ok(Self { phase, config, inputs, rates, last_successful_time, simulation })
     }

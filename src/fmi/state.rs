@@ -78,8 +78,11 @@ impl Encoder {
     pub(crate) fn state(&mut self, v: &State) {
         v.iter().for_each(|x| self.f64(*x));
     }
+    pub(crate) fn flag(&mut self, v: bool) {
+        self.u8(v as u8);
+    }
     pub(crate) fn optional(&mut self, v: Option<f64>) {
-        self.u8(v.is_some() as u8);
+        self.flag(v.is_some());
         self.f64(v.unwrap_or(0.0));
     }
     pub(crate) fn inputs(&mut self, u: &Inputs) {
@@ -196,14 +199,17 @@ impl<'a> Decoder<'a> {
         }
         Ok(s)
     }
-    pub(crate) fn optional(&mut self) -> Result<Option<f64>, DecodeError> {
-        let present = self.u8()?;
-        let v = self.f64()?;
-        match present {
-            0 => Ok(None),
-            1 => Ok(Some(v)),
+    pub(crate) fn flag(&mut self) -> Result<bool, DecodeError> {
+        match self.u8()? {
+            0 => Ok(false),
+            1 => Ok(true),
             _ => Err("a flag in the serialized state is neither 0 nor 1"),
         }
+    }
+    pub(crate) fn optional(&mut self) -> Result<Option<f64>, DecodeError> {
+        let present = self.flag();
+        let v = self.f64()?;
+        Ok(present?.then_some(v))
     }
     pub(crate) fn inputs(&mut self) -> Result<Inputs, DecodeError> {
         Ok(Inputs { force: self.vector3()?, omega_s: self.f64()? })

@@ -335,12 +335,7 @@ impl Simulation {
         // the state's being finite: it lies on a cubic between two finite states.
         let inside = ahead.as_ref().is_some_and(|a| a.span.holds(t_end));
         let u = inputs_after.value;
-        let finite = y.iter().all(|x| x.is_finite())
-            && (inside
-                || cached(&self.derived.evaluation, &y, &u, || {
-                    BearingProblem::new(&self.bearing, ramp, &self.cache).evaluation(&y, &u)
-                })
-                .finite());
+        let finite = y.iter().all(|x| x.is_finite()) && (inside || self.evaluation_at(&y, &u).finite());
         if !finite {
             return Err(SimulationError::NonFiniteOutputs { t: t_end });
         }
@@ -478,7 +473,11 @@ impl Simulation {
     /// outputs are made of, bit for bit [`Bearing::evaluate`]. Its contact sweep is kept
     /// for the first stage of the next step.
     pub fn evaluation(&self, u: &Inputs) -> Evaluation {
-        let y = &self.now.state;
+        self.evaluation_at(&self.now.state, u)
+    }
+
+    /// [`Simulation::evaluation`] at state y, kept for when y becomes the current state.
+    fn evaluation_at(&self, y: &State, u: &Inputs) -> Evaluation {
         cached(&self.derived.evaluation, y, u, || {
             BearingProblem::new(&self.bearing, self.now.inputs, &self.cache).evaluation(y, u)
         })
