@@ -348,16 +348,49 @@ impl HasCore for Core {
 }
 
 /// The variable `vr` of `table`, if it is of type `kind`.
+#[inline]
 pub(crate) fn variable(
     lookup: fn(u32) -> Option<&'static VariableInfo>,
     vr: u32,
     kind: Kind,
 ) -> Result<&'static VariableInfo, Refusal> {
-    let v = lookup(vr).ok_or_else(|| refuse(format!("unknown value reference {vr}")))?;
-    if v.kind != kind {
-        return Err(refuse(format!("value reference {vr} ({}) is of type {:?}, not {kind:?}", v.name, v.kind)));
+    match lookup(vr) {
+        Some(v) if v.kind == kind => Ok(v),
+        found => Err(not_a_variable(found, vr, kind)),
     }
-    Ok(v)
+}
+
+/// Why [`variable`] refused `vr`: no such variable, or one of another type.
+#[cold]
+#[inline(never)]
+fn not_a_variable(found: Option<&VariableInfo>, vr: u32, kind: Kind) -> Refusal {
+    match found {
+        None => refuse(format!("unknown value reference {vr}")),
+        Some(v) => refuse(format!("value reference {vr} ({}) is of type {:?}, not {kind:?}", v.name, v.kind)),
+    }
+}
+
+/// The batch of a set call that sets inputs alone (an exchange, at every communication
+/// step), checked and handed to `apply` one by one in order: `Ok(true)`. `Ok(false)` as
+/// soon as the batch names a parameter, whose setting the caller's own path takes over,
+/// from the batch's start; the first refusal otherwise.
+#[inline]
+pub(crate) fn inputs_only(
+    lookup: fn(u32) -> Option<&'static VariableInfo>,
+    phase: Phase,
+    kind: Kind,
+    pairs: impl Iterator<Item = (u32, f64)>,
+    mut apply: impl FnMut(u32, f64),
+) -> Result<bool, Refusal> {
+    for (r, value) in pairs {
+        let v = variable(lookup, r, kind)?;
+        check_settable(phase, v, value)?;
+        if v.causality != Causality::Input {
+            return Ok(false);
+        }
+        apply(r, value);
+    }
+    Ok(true)
 }
 
 /// Get and set by value reference, written once for every FMU: an instance says how to
@@ -369,7 +402,7 @@ pub(crate) trait Variables: HasCore {
     fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal>;
     fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal>;
     /// Sets inputs and parameters of type `kind`; all or nothing.
-    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome;
+    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)> + Clone, kind: Kind) -> Outcome;
 }
 
 /// fmi2GetReal, fmi2GetInteger, fmi2SetReal and fmi2SetInteger of any [`Variables`], and
@@ -415,13 +448,13 @@ impl<T: Variables> Access for T {
 
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
         guarded(self, "fmi2SetReal", mask::SET_REAL, |s| {
-            s.set_values(&mut vrs.iter().copied().zip(values.iter().copied()), Kind::Real)
+            s.set_values(vrs.iter().copied().zip(values.iter().copied()), Kind::Real)
         })
     }
 
     fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
         guarded(self, "fmi2SetInteger", mask::SET_OTHER, |s| {
-            s.set_values(&mut vrs.iter().copied().zip(values.iter().map(|&n| n as f64)), Kind::Integer)
+            s.set_values(vrs.iter().copied().zip(values.iter().map(|&n| n as f64)), Kind::Integer)
         })
     }
 }
@@ -511,26 +544,39 @@ pub(crate) fn check_step(t: f64, tc: f64, h: f64, stop: Option<f64>) -> Result<f
 
 /// Whether `v` may be set to `value` in `phase`: not an output, a parameter only before
 /// the end of initialization, and within its declared range.
+#[inline]
 pub(crate) fn check_settable(phase: Phase, v: &VariableInfo, value: f64) -> Result<(), Refusal> {
+    let settable = match v.causality {
+        Causality::Input => true,
+        Causality::Output => false,
+        Causality::Parameter => phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) != 0,
+    };
+    let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
+    if settable && value.is_finite() && min <= value && value <= max {
+        Ok(())
+    } else {
+        Err(not_settable(phase, v, value))
+    }
+}
+
+/// Why [`check_settable`] refused `value` for `v`: an output, a fixed parameter after
+/// initialization, or a value out of its range.
+#[cold]
+#[inline(never)]
+fn not_settable(phase: Phase, v: &VariableInfo, value: f64) -> Refusal {
     match v.causality {
-        Causality::Output => return Err(refuse(format!("{} is an output and cannot be set", v.name))),
+        Causality::Output => return refuse(format!("{} is an output and cannot be set", v.name)),
         Causality::Parameter if phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) == 0 => {
-            return Err(refuse(format!(
+            return refuse(format!(
                 "{} is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
                 v.name
-            )))
+            ))
         }
         _ => {}
     }
     let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
-    if !value.is_finite() || value < min || value > max {
-        let unit = if v.unit.is_empty() { String::new() } else { format!(" {}", v.unit) };
-        return Err(refuse(format!(
-            "{} = {value} is not allowed: {} must be finite and in [{min}, {max}]{unit}",
-            v.name, v.name
-        )));
-    }
-    Ok(())
+    let unit = if v.unit.is_empty() { String::new() } else { format!(" {}", v.unit) };
+    refuse(format!("{} = {value} is not allowed: {} must be finite and in [{min}, {max}]{unit}", v.name, v.name))
 }
 
 /// One entry of fmi2SetRealInputDerivatives: an input, order 1, a finite rate.

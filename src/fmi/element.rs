@@ -9,8 +9,8 @@ use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, Eleme
 
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
-    guarded_with, mask, physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal,
-    Status, Variables,
+    guarded_with, inputs_only, mask, physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome,
+    Phase, Refusal, Status, Variables,
 };
 use super::core::{SavedState, Snapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
@@ -395,27 +395,38 @@ impl Variables for ElementInstance {
     }
 
     /// Sets inputs and parameters; all or nothing.
-    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)> + Clone, kind: Kind) -> Outcome {
         let (mut inputs, mut rates) = (self.inputs, self.rates);
-        // Copied only when a parameter is set: an exchange sets inputs alone.
-        let mut params: Option<BearingParams> = None;
+        // Setting an input's value resets its derivative.
+        let apply = |r: u32, value| (inputs[r as usize], rates[r as usize]) = (value, 0.0);
+        if inputs_only(lookup, self.core.phase, kind, pairs.clone(), apply)? {
+            (self.inputs, self.rates) = (inputs, rates);
+            Ok(Status::Ok)
+        } else {
+            self.set_with_parameters(pairs, kind)
+        }
+    }
+}
+
+impl ElementInstance {
+    /// [`Variables::set_values`] of a batch that sets parameters.
+    #[cold]
+    fn set_with_parameters(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let (mut inputs, mut rates) = (self.inputs, self.rates);
+        let mut params = self.params.clone();
         for (r, value) in pairs {
             let v = Self::variable(r, kind)?;
             check_settable(self.core.phase, v, value)?;
             if v.causality == Causality::Input {
-                // Setting an input's value resets its derivative.
                 (inputs[r as usize], rates[r as usize]) = (value, 0.0);
             } else {
-                let p = params.get_or_insert_with(|| self.params.clone());
-                let known = p.set(v.name, value);
+                let known = params.set(v.name, value);
                 debug_assert!(known, "every parameter of the element is a bearing parameter");
-                physics_refuses(p, v.name)?;
+                physics_refuses(&params, v.name)?;
             }
         }
-        if let Some(p) = params {
-            self.model = None;
-            self.params = p;
-        }
+        self.model = None;
+        self.params = params;
         (self.inputs, self.rates) = (inputs, rates);
         Ok(Status::Ok)
     }

@@ -5,7 +5,7 @@ use crate::bearing::{Evaluation, Inputs, State};
 use crate::simulation::{outputs_at, Outputs, Simulation};
 
 use super::super::core::{
-    check_settable, physics_refuses, refuse, variable as table_variable, Outcome, Refusal, Variables,
+    check_settable, inputs_only, physics_refuses, refuse, variable as table_variable, Outcome, Refusal, Variables,
 };
 use super::outputs::{output, Output, Quantity};
 use super::{Config, Instance, Phase, Status, DERIVATIVE_STEP};
@@ -17,12 +17,14 @@ impl Instance {
     }
 
     /// The simulation the outputs are read from, or the refusal when there is none.
+    #[inline]
     pub(super) fn output_simulation(&self) -> Result<&Simulation, Refusal> {
-        self.sim.as_ref().ok_or_else(|| refuse("outputs are not available: the FMU was not initialized"))
+        self.sim.as_ref().ok_or_else(not_initialized)
     }
 
     /// The simulation the outputs are read from, rebuilt first if the configuration
     /// changed after instantiation.
+    #[inline]
     pub(super) fn current_simulation(&mut self) -> Result<&Simulation, Refusal> {
         if self.core.phase != Phase::Instantiated {
             self.ensure_simulation()?;
@@ -44,10 +46,17 @@ impl Instance {
 
     /// The value of output `out` now: from the state, or the evaluated equations of
     /// motion, or all outputs, whichever is the least that gives it.
+    #[inline]
     pub(super) fn output_value(&mut self, out: Output) -> Result<f64, Refusal> {
-        if let Some(value) = out.in_state(self.current_simulation()?.state()) {
-            return Ok(value);
+        match out.in_state(self.current_simulation()?.state()) {
+            Some(value) => Ok(value),
+            None => self.computed_output_value(out),
         }
+    }
+
+    /// [`Instance::output_value`] of an output the state alone does not give.
+    #[inline(never)]
+    fn computed_output_value(&mut self, out: Output) -> Result<f64, Refusal> {
         let e = self.current_evaluation()?;
         let sim = self.output_simulation()?;
         if let Some(value) = out.in_evaluation(&e, sim.state()) {
@@ -119,11 +128,14 @@ impl Variables for Instance {
         lookup
     }
 
+    #[inline]
     fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
         let c = &self.config;
         // Only a parameter is looked up by name: an exchange's outputs go straight on.
-        if let Some(value) = (v.causality == Causality::Parameter).then(|| c.params.get(v.name)).flatten() {
-            return Ok(value);
+        if v.causality == Causality::Parameter {
+            if let Some(value) = c.params.get(v.name) {
+                return Ok(value);
+            }
         }
         Ok(match v.vr {
             vr::F_X => self.inputs.force.x,
@@ -135,7 +147,7 @@ impl Variables for Instance {
             vr::TOLERANCE => c.default_tolerance,
             other => match output(other) {
                 Some(out) if v.kind == Kind::Real => self.output_value(out)?,
-                _ => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
+                _ => return Err(no_value_of_type(v, Kind::Real)),
             },
         })
     }
@@ -148,27 +160,46 @@ impl Variables for Instance {
             vr::SOLVER => self.config.solver_kind,
             other => match output(other) {
                 Some(out) if v.kind == Kind::Integer => self.output_value(out)? as i32,
-                _ => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
+                _ => return Err(no_value_of_type(v, Kind::Integer)),
             },
         })
     }
 
     /// Sets inputs and parameters; all or nothing.
-    fn set_values(&mut self, pairs: &mut dyn Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)> + Clone, kind: Kind) -> Outcome {
         let (mut inputs, mut rates) = (self.inputs, self.rates);
-        // Copied only when a parameter is set: an exchange sets inputs alone.
-        let mut config: Option<Config> = None;
+        let apply = |r, value| Self::apply_input(&mut inputs, &mut rates, r, value);
+        if inputs_only(lookup, self.core.phase, kind, pairs.clone(), apply)? {
+            self.take(inputs, rates, None);
+            Ok(Status::Ok)
+        } else {
+            self.set_with_parameters(pairs, kind)
+        }
+    }
+}
+
+impl Instance {
+    /// [`Variables::set_values`] of a batch that sets parameters.
+    #[cold]
+    fn set_with_parameters(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let (mut inputs, mut rates) = (self.inputs, self.rates);
+        let mut config = self.config.clone();
         for (r, value) in pairs {
             let v = Self::variable(r, kind)?;
             check_settable(self.core.phase, v, value)?;
             if v.causality == Causality::Input {
                 Self::apply_input(&mut inputs, &mut rates, r, value);
             } else {
-                let c = config.get_or_insert_with(|| self.config.clone());
-                Self::apply_parameter(c, v, value);
-                physics_refuses(&c.params, v.name)?;
+                Self::apply_parameter(&mut config, v, value);
+                physics_refuses(&config.params, v.name)?;
             }
         }
+        self.take(inputs, rates, Some(config));
+        Ok(Status::Ok)
+    }
+
+    /// Takes the inputs and, if any was set, the configuration of a checked batch.
+    fn take(&mut self, inputs: Inputs, rates: Inputs, config: Option<Config>) {
         let parameters_changed = config.is_some();
         let inputs_changed = inputs != self.inputs || rates != self.rates;
         // Until the first step the state is the static equilibrium of the load: a master
@@ -186,6 +217,17 @@ impl Variables for Instance {
         {
             self.sim = None;
         }
-        Ok(Status::Ok)
     }
+}
+
+/// The refusal of a variable that has no value of type `kind`.
+#[cold]
+fn no_value_of_type(v: &VariableInfo, kind: Kind) -> Refusal {
+    refuse(format!("value reference {} ({}) has no {kind:?} value", v.vr, v.name))
+}
+
+/// The refusal of an output asked for before there is a simulation to read it from.
+#[cold]
+fn not_initialized() -> Refusal {
+    refuse("outputs are not available: the FMU was not initialized")
 }
