@@ -5,7 +5,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use super::contact::{Angles, Bearing};
+use super::contact::{Angles, Bearing, ContactJacobian};
 use super::params::DampingLaw;
 
 /// Step of the forward difference in θ_s of the Jacobian (rad).
@@ -152,8 +152,26 @@ impl Bearing {
     /// the balls), at the angles of θ_s.
     #[inline]
     pub fn contact_response(&self, q: &Vector3<f64>, angles: &Angles) -> ContactResponse {
-        let p = self.params();
         let (f_b, diag) = self.restoring_force_and_tangent_diagonal(q, angles);
+        self.response_of(q, angles, f_b, diag)
+    }
+
+    /// [`Bearing::contact_response`] from the contact Jacobian at the same δ and θ_s,
+    /// bit for bit: its F_b and the diagonal of its K_t are the same sums, and the sweep
+    /// is not taken again.
+    #[inline]
+    pub fn contact_response_from(
+        &self,
+        q: &Vector3<f64>,
+        angles: &Angles,
+        contact: &ContactJacobian,
+    ) -> ContactResponse {
+        self.response_of(q, angles, contact.force, contact.tangent.diagonal())
+    }
+
+    #[inline]
+    fn response_of(&self, q: &Vector3<f64>, angles: &Angles, f_b: Vector3<f64>, diag: Vector3<f64>) -> ContactResponse {
+        let p = self.params();
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => diag,
             DampingLaw::Secant => self.secant_from(q, angles, &f_b, &diag),
@@ -206,11 +224,22 @@ impl Bearing {
     /// exact Jacobian: leaving σ·v·∂diag(K_t)/∂q out cost a factor 12 in steps at
     /// tolerance 1e-8 (σ = 0.0025 s).
     pub fn linearize(&self, t: f64, y: &State, ramp: &InputRamp, angles: &Angles) -> Linearization {
+        self.linearize_from(t, y, ramp, angles, &self.contact_jacobian(&displacement(y), angles))
+    }
+
+    /// [`Bearing::linearize`] with the contact Jacobian at y's δ and θ_s already computed.
+    pub fn linearize_from(
+        &self,
+        t: f64,
+        y: &State,
+        ramp: &InputRamp,
+        angles: &Angles,
+        contact: &ContactJacobian,
+    ) -> Linearization {
         let p = self.params();
         let u = ramp.at(t);
         let q = displacement(y);
         let v = velocity(y);
-        let contact = self.contact_jacobian(&q, angles);
         let (f_b, k_t) = (contact.force, contact.tangent);
         let stiffness = match p.damping_law {
             DampingLaw::Tangent => k_t.diagonal(),
@@ -321,6 +350,31 @@ mod tests {
             let b = Bearing::new(params.clone());
             for theta in [0.4, 2.1, 5.3] {
                 check_jacobian(&b, theta).unwrap_or_else(|e| panic!("{params:?} θ_s = {theta}: {e}"));
+            }
+        }
+    }
+
+    #[test]
+    fn the_contact_response_from_the_jacobian_is_the_same_bits() {
+        // What lets one sweep serve a step's end and the next step's linearization
+        // (simulation::problem's cache): F_b and diag(K_t) are the same sums in both sweeps.
+        let smooth = BearingParams { e: 0.02, ..Default::default() };
+        let cases = [
+            smooth.clone(),
+            BearingParams { p_irw: 2e-6, n_irw: 7, p_orw: 1e-6, n_orw: 11, sigma: 2.5e-5, ..smooth.clone() },
+            BearingParams { damping_law: DampingLaw::Secant, p_irw: 2e-6, n_irw: 7, ..smooth.clone() },
+            BearingParams { spall_ir: Spall { depth: 2e-6, width: 0.3, position: -0.2, row: 1 }, ..smooth },
+        ];
+        for params in cases {
+            let b = Bearing::new(params.clone());
+            // Loaded balls on one side, none at all, and all of them.
+            for q in [Vector3::new(1e-6, 17e-6, 3e-6), Vector3::new(0.0, -1e-9, 0.0), Vector3::new(-4e-6, 30e-6, -9e-6)]
+            {
+                for theta in [0.4, 2.1, 5.3] {
+                    let angles = b.angles(theta);
+                    let from = b.contact_response_from(&q, &angles, &b.contact_jacobian(&q, &angles));
+                    assert_eq!(from, b.contact_response(&q, &angles), "{params:?} δ = {q} θ_s = {theta}");
+                }
             }
         }
     }

@@ -410,7 +410,7 @@ impl Simulation {
             let end = after.step(&problem, &mut t1, &mut y1, *t + *span_limit, stats).ok().and_then(|()| {
                 stats.rhs_evaluations += 1;
                 let u = problem.inputs.at(t1);
-                let e = problem.evaluation(&y1, &u);
+                let e = problem.evaluation_to_linearize(&y1, &u);
                 e.finite().then(|| e.state_derivative(&y1, &u))
             });
             let Some(f1) = end else {

@@ -6,7 +6,7 @@ use std::cell::{Cell, RefCell};
 
 use nalgebra::Vector3;
 
-use crate::bearing::contact::Angles;
+use crate::bearing::contact::{Angles, ContactJacobian};
 use crate::bearing::dynamics::{displacement, shaft_angle, ContactResponse, State, N_STATES};
 use crate::bearing::{Bearing, Evaluation, InputRamp, Inputs};
 use crate::solver::{JacobianShape, Linearization, OdeProblem, Switch};
@@ -38,6 +38,10 @@ pub struct ProblemCache {
     /// The contact response at the last (δ, θ_s) evaluated: the end of a communication
     /// step, evaluated for its outputs, is the first stage of the next step.
     response: Cell<(Vector3<f64>, f64, ContactResponse)>,
+    /// The contact Jacobian at the last (δ, θ_s) linearized at, or evaluated at for a step
+    /// to start there ([`BearingProblem::evaluation_to_linearize`]): the end of a step
+    /// taken ahead is the next one's start, and one sweep serves both.
+    jacobian: Cell<(Vector3<f64>, f64, ContactJacobian)>,
 }
 
 /// Two empty contact-function slots: NaN never equals a state.
@@ -53,8 +57,17 @@ impl Default for ProblemCache {
             switch: RefCell::new(no_contact_functions()),
             angles: Cell::new([(f64::NAN, Angles::default()); 2]),
             response: Cell::new(no_response()),
+            jacobian: Cell::new(no_jacobian()),
         }
     }
+}
+
+/// An empty contact-Jacobian slot: NaN never equals an angle.
+fn no_jacobian() -> (Vector3<f64>, f64, ContactJacobian) {
+    let (v, m) = (Vector3::zeros(), nalgebra::Matrix3::zeros());
+    let j =
+        ContactJacobian { force: v, tangent: m, diagonal_by_displacement: m, force_by_angle: v, diagonal_by_angle: v };
+    (v, f64::NAN, j)
 }
 
 /// An empty contact-response slot: NaN never equals an angle.
@@ -64,11 +77,12 @@ fn no_response() -> (Vector3<f64>, f64, ContactResponse) {
 }
 
 impl ProblemCache {
-    /// Forgets what depends on a spall window: the contact functions and the contact
-    /// response (the angles stay: they depend on θ_s alone).
+    /// Forgets what depends on a spall window: the contact functions, the contact
+    /// response and the contact Jacobian (the angles stay: they depend on θ_s alone).
     pub(crate) fn forget_spall_window(&self) {
         *self.switch.borrow_mut() = no_contact_functions();
         self.response.set(no_response());
+        self.jacobian.set(no_jacobian());
     }
 }
 
@@ -126,11 +140,35 @@ impl BearingProblem<'_> {
         let response = if key_q == q && key_theta == theta {
             cached
         } else {
-            let r = self.bearing.contact_response(&q, &angles);
+            let (key_q, key_theta, jacobian) = self.cache.jacobian.get();
+            let r = if key_q == q && key_theta == theta {
+                self.bearing.contact_response_from(&q, &angles, &jacobian)
+            } else {
+                self.bearing.contact_response(&q, &angles)
+            };
             self.cache.response.set((q, theta, r));
             r
         };
         self.bearing.evaluate_from(y, u, &angles, &response)
+    }
+
+    /// [`BearingProblem::evaluation`] at a state where a step is to start: the same bits,
+    /// from the contact Jacobian that the step's linearization then finds in the cache.
+    pub fn evaluation_to_linearize(&self, y: &State, u: &Inputs) -> Evaluation {
+        self.contact_jacobian(y, &self.angles(shaft_angle(y)));
+        self.evaluation(y, u)
+    }
+
+    /// The contact Jacobian at y's δ and θ_s, from the cache when it holds them.
+    fn contact_jacobian(&self, y: &State, angles: &Angles) -> ContactJacobian {
+        let (q, theta) = (displacement(y), shaft_angle(y));
+        let (key_q, key_theta, cached) = self.cache.jacobian.get();
+        if key_q == q && key_theta == theta {
+            return cached;
+        }
+        let j = self.bearing.contact_jacobian(&q, angles);
+        self.cache.jacobian.set((q, theta, j));
+        j
     }
 }
 
@@ -142,7 +180,8 @@ impl OdeProblem<N_STATES> for BearingProblem<'_> {
     }
 
     fn linearize(&self, t: f64, y: &State) -> Linearization<N_STATES> {
-        let l = self.bearing.linearize(t, y, &self.inputs, &self.angles(shaft_angle(y)));
+        let angles = self.angles(shaft_angle(y));
+        let l = self.bearing.linearize_from(t, y, &self.inputs, &angles, &self.contact_jacobian(y, &angles));
         Linearization { f: l.f, dfdy: l.dfdy, dfdt: l.dfdt }
     }
 
