@@ -270,28 +270,22 @@ impl ElementInstance {
     /// the forces, ω_c and θ_s; a central difference along `s` for the stiffness and
     /// damping outputs and Q_max.
     fn directional_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
-        let (dq, dv) = (displacement(seed), velocity(seed));
         let dw = seed[vr::OMEGA_S as usize];
         match r {
-            vr::FB_X..=vr::FT_Z => {
-                let e = self.derivatives();
-                Self::force_derivative(e, r, &dq, &dv)
-            }
+            vr::FB_X..=vr::FT_Z => self.force_derivatives(seed)[(r - vr::FB_X) as usize],
             vr::THETA_S => 0.0,
             vr::OMEGA_C => self.bearing().cage_speed(dw),
             _ => self.difference_derivative(r, seed),
         }
     }
 
-    /// ∂F_b or ∂F_t along (dq, dv), exact.
-    fn force_derivative(e: &ElementForces, r: u32, dq: &Vector3<f64>, dv: &Vector3<f64>) -> f64 {
-        match r {
-            vr::FB_X..=vr::FB_Z => (e.restoring_stiffness * dq)[(r - vr::FB_X) as usize],
-            _ => {
-                let k = (r - vr::FT_X) as usize;
-                (e.stiffness * dq)[k] + e.damping[k] * dv[k]
-            }
-        }
+    /// ∂F_b and ∂F_t along the seed, exact: K_t·dq, and K·dq + C·dv, in the order of their
+    /// value references (F_b,x … F_t,z).
+    fn force_derivatives(&mut self, seed: &[f64; INPUTS]) -> [f64; 6] {
+        let (dq, dv) = (displacement(seed), velocity(seed));
+        let e = self.derivatives();
+        let (restoring, transmitted) = (e.restoring_stiffness * dq, e.stiffness * dq + e.damping.component_mul(&dv));
+        [restoring.x, restoring.y, restoring.z, transmitted.x, transmitted.y, transmitted.z]
     }
 
     /// A central difference along the seed, for the outputs whose derivative is not
@@ -432,6 +426,23 @@ impl ElementInstance {
     }
 }
 
+/// The refusal of a known of fmi2GetDirectionalDerivative: not an input, or a seed that
+/// is not finite.
+#[cold]
+fn not_a_known(v: &VariableInfo, ds: f64) -> Refusal {
+    if v.causality != Causality::Input {
+        refuse(format!("vKnown_ref {} ({}) is not an input: the knowns are the inputs delta_x … omega_s", v.vr, v.name))
+    } else {
+        refuse(format!("dvKnown = {ds} for {} is not allowed: it must be finite", v.name))
+    }
+}
+
+/// The refusal of an unknown of fmi2GetDirectionalDerivative that is not an output.
+#[cold]
+fn not_an_unknown(v: &VariableInfo) -> Refusal {
+    refuse(format!("vUnknown_ref {} ({}) is not an output: the unknowns are the Real outputs", v.vr, v.name))
+}
+
 impl FmuInstance for ElementInstance {
     #[cfg(feature = "panic-injection")]
     fn inject_panic(&mut self) {
@@ -512,28 +523,27 @@ impl FmuInstance for ElementInstance {
             let mut direction = [0.0; INPUTS];
             for (&r, &ds) in known.iter().zip(seed) {
                 let v = Self::variable(r, Kind::Real)?;
-                if v.causality != Causality::Input {
-                    return Err(refuse(format!(
-                        "vKnown_ref {r} ({}) is not an input: the knowns are the inputs delta_x … omega_s",
-                        v.name
-                    )));
-                }
-                if !ds.is_finite() {
-                    return Err(refuse(format!("dvKnown = {ds} for {} is not allowed: it must be finite", v.name)));
+                if v.causality != Causality::Input || !ds.is_finite() {
+                    return Err(not_a_known(v, ds));
                 }
                 direction[r as usize] += ds;
             }
             for &r in unknown {
                 let v = Self::variable(r, Kind::Real)?;
                 if v.causality != Causality::Output {
-                    return Err(refuse(format!(
-                        "vUnknown_ref {r} ({}) is not an output: the unknowns are the Real outputs",
-                        v.name
-                    )));
+                    return Err(not_an_unknown(v));
                 }
             }
+            // The forces' derivatives from one product of the derivatives with the seed,
+            // for every force asked for.
+            let mut forces = None;
             for (i, &r) in unknown.iter().enumerate() {
-                out[i] = s.directional_derivative(r, &direction);
+                out[i] = match r {
+                    vr::FB_X..=vr::FT_Z => {
+                        forces.get_or_insert_with(|| s.force_derivatives(&direction))[(r - vr::FB_X) as usize]
+                    }
+                    _ => s.directional_derivative(r, &direction),
+                };
             }
             Ok(Status::Ok)
         })
