@@ -46,7 +46,7 @@ impl Instance {
 
     /// The value of output `out` now: from the state, or the evaluated equations of
     /// motion, or all outputs, whichever is the least that gives it.
-    #[inline]
+    #[inline(always)]
     pub(super) fn output_value(&mut self, out: Output) -> Result<f64, Refusal> {
         match out.in_state(self.current_simulation()?.state()) {
             Some(value) => Ok(value),
@@ -199,6 +199,7 @@ impl Instance {
     }
 
     /// Takes the inputs and, if any was set, the configuration of a checked batch.
+    #[inline]
     fn take(&mut self, inputs: Inputs, rates: Inputs, config: Option<Config>) {
         let parameters_changed = config.is_some();
         let inputs_changed = inputs != self.inputs || rates != self.rates;
