@@ -390,7 +390,8 @@ impl Simulation {
                 }
             }
             // A step ahead costs more than a step (two more evaluations, for its end and its
-            // midpoint): it pays where it holds more than one communication point, and not
+            // midpoint; the end's shares its contact sweep with the next step's
+            // linearization): it pays where it holds more than one communication point, and not
             // where the inputs change at every point (a coupled rotor's forces) and each
             // step ahead would be dropped at the next.
             if self.now.inputs_changed || communication_step > LOOK_AHEAD_FRACTION * solver.proposed_step() {
