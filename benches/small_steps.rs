@@ -4,6 +4,11 @@
 //! scripts/bench.sh appends it to BENCHMARKS.md.
 //!
 //!     cargo bench --bench small_steps
+//!
+//! One run of the table's loop alone (σ, communication step), for a profiler or for
+//! callgrind's instruction count, which does not vary with the machine's load:
+//!
+//!     cargo bench --bench small_steps -- --loop 0.0025 1e-5
 
 #[path = "../tests/abi/mod.rs"]
 mod abi;
@@ -164,7 +169,21 @@ fn varying_load(sigma: f64, comm: f64, duration: f64, ramped: bool) -> (f64, f64
 const SETTLE: f64 = 0.2;
 
 fn main() {
-    if std::env::args().any(|a| a == "--list") {
+    let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--list") {
+        return;
+    }
+    if let Some(i) = args.iter().position(|a| a == "--loop") {
+        let number = |k: usize| -> f64 {
+            args.get(i + k).and_then(|a| a.parse().ok()).expect("--loop takes σ (s) and the communication step (s)")
+        };
+        let (sigma, comm) = (number(1), number(2));
+        let (w, _) = coupled(&sabb(sigma, 0.0), comm, &["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z"]);
+        println!(
+            "σ = {sigma} s, communication step {comm:e} s: {:.1} times real time, {:.3} µs per step",
+            DURATION / w,
+            w / (DURATION / comm) * 1e6
+        );
         return;
     }
     println!("\n## (f) Real-time factor against the communication step, both FMUs\n");

@@ -41,7 +41,7 @@ pub struct ProblemCache {
     /// The contact Jacobian at the last (δ, θ_s) linearized at, or evaluated at for a step
     /// to start there ([`BearingProblem::evaluation_to_linearize`]): the end of a step
     /// taken ahead is the next one's start, and one sweep serves both.
-    jacobian: Cell<(Vector3<f64>, f64, ContactJacobian)>,
+    jacobian: RefCell<(Vector3<f64>, f64, ContactJacobian)>,
 }
 
 /// Two empty contact-function slots: NaN never equals a state.
@@ -57,7 +57,7 @@ impl Default for ProblemCache {
             switch: RefCell::new(no_contact_functions()),
             angles: Cell::new([(f64::NAN, Angles::default()); 2]),
             response: Cell::new(no_response()),
-            jacobian: Cell::new(no_jacobian()),
+            jacobian: RefCell::new(no_jacobian()),
         }
     }
 }
@@ -82,7 +82,7 @@ impl ProblemCache {
     pub(crate) fn forget_spall_window(&self) {
         *self.switch.borrow_mut() = no_contact_functions();
         self.response.set(no_response());
-        self.jacobian.set(no_jacobian());
+        *self.jacobian.borrow_mut() = no_jacobian();
     }
 }
 
@@ -140,12 +140,13 @@ impl BearingProblem<'_> {
         let response = if key_q == q && key_theta == theta {
             cached
         } else {
-            let (key_q, key_theta, jacobian) = self.cache.jacobian.get();
-            let r = if key_q == q && key_theta == theta {
-                self.bearing.contact_response_from(&q, &angles, &jacobian)
+            let held = self.cache.jacobian.borrow();
+            let r = if held.0 == q && held.1 == theta {
+                self.bearing.contact_response_from(&q, &angles, &held.2)
             } else {
                 self.bearing.contact_response(&q, &angles)
             };
+            drop(held);
             self.cache.response.set((q, theta, r));
             r
         };
@@ -162,12 +163,16 @@ impl BearingProblem<'_> {
     /// The contact Jacobian at y's δ and θ_s, from the cache when it holds them.
     fn contact_jacobian(&self, y: &State, angles: &Angles) -> ContactJacobian {
         let (q, theta) = (displacement(y), shaft_angle(y));
-        let (key_q, key_theta, cached) = self.cache.jacobian.get();
-        if key_q == q && key_theta == theta {
-            return cached;
+        {
+            // Compared in place: a miss (every step of a communication step that holds
+            // several) copies nothing out.
+            let held = self.cache.jacobian.borrow();
+            if held.0 == q && held.1 == theta {
+                return held.2;
+            }
         }
         let j = self.bearing.contact_jacobian(&q, angles);
-        self.cache.jacobian.set((q, theta, j));
+        *self.cache.jacobian.borrow_mut() = (q, theta, j);
         j
     }
 }
