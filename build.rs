@@ -87,7 +87,7 @@ impl Variable {
     fn variability(&self) -> &str {
         match (&self.variability, self.causality.as_str(), self.kind.as_str()) {
             (Some(v), _, _) => v,
-            (None, "parameter", _) => "fixed",
+            (None, "parameter" | "calculatedParameter", _) => "fixed",
             (None, _, "Integer") => "discrete",
             (None, _, _) => "continuous",
         }
@@ -257,8 +257,10 @@ fn write_variables(w: &mut XmlWriter, spec: &Spec) {
             ("causality", v.causality.as_str()),
             ("variability", v.variability()),
         ]);
-        if v.causality == "parameter" {
-            sv.push_attribute(("initial", "exact"));
+        match v.causality.as_str() {
+            "parameter" => sv.push_attribute(("initial", "exact")),
+            "calculatedParameter" => sv.push_attribute(("initial", "calculated")),
+            _ => {}
         }
         w.write_event(Event::Start(sv)).unwrap();
         let mut ty = BytesStart::new(v.kind.as_str());
@@ -283,13 +285,15 @@ fn write_variables(w: &mut XmlWriter, spec: &Spec) {
     w.write_event(Event::End(BytesEnd::new("ModelVariables"))).unwrap();
 }
 
-/// ModelStructure: every output, with its declared dependencies among the outputs.
+/// ModelStructure: every output, with its declared dependencies among the inputs; the
+/// initial unknowns are the outputs and the calculated parameters.
 fn write_model_structure(w: &mut XmlWriter, spec: &Spec) {
     w.write_event(Event::Start(BytesStart::new("ModelStructure"))).unwrap();
     for section in ["Outputs", "InitialUnknowns"] {
         w.write_event(Event::Start(BytesStart::new(section))).unwrap();
         for (i, v) in spec.variable.iter().enumerate() {
-            if v.causality == "output" {
+            let initial = section == "InitialUnknowns" && v.causality == "calculatedParameter";
+            if v.causality == "output" || initial {
                 let index = (i + 1).to_string();
                 let mut unknown = BytesStart::new("Unknown").with_attributes([("index", index.as_str())]);
                 // Initial unknowns also depend on the parameters: no list there means all.
@@ -364,6 +368,7 @@ fn rust(spec: &Spec, guid: &str) -> String {
             "input" => "Causality::Input",
             "output" => "Causality::Output",
             "parameter" => "Causality::Parameter",
+            "calculatedParameter" => "Causality::CalculatedParameter",
             other => panic!("unsupported causality {other}"),
         };
         writeln!(

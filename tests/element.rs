@@ -380,3 +380,90 @@ fn every_call_in_the_wrong_state_is_refused() {
     assert_eq!(status, ERROR, "terminate is not allowed in the error state");
     assert_eq!(f.reset(), OK);
 }
+
+/// The static equilibrium aid: `delta_static` is where the balls carry `F_static`, and it
+/// is sabb.fmu's own starting point for the same load and mass (its load F plus M·g).
+#[test]
+fn delta_static_carries_the_static_load_and_is_sabbs_equilibrium() {
+    let cases: [(&[(&str, f64)], [f64; 3]); 4] = [
+        (&[], [0.0, 2000.0, 40.0]),
+        (&[("P_n", 20e-6)], [0.0, 2000.0, 200.0]),
+        (&[("P_irw", 2e-6), ("N_irw", 7.0), ("N_b", 13.0), ("theta0_s", 0.4)], [300.0, 8000.0, 1000.0]),
+        (&[("sigma", 2.5e-5), ("P_n", -5e-6)], [-50.0, 200.0, -40.0]),
+    ];
+    for (parameters, force) in cases {
+        let (mass, g) = (2.0, 9.81);
+        let shaft = Fmu::new("shaft");
+        let loads = [("F_x", force[0]), ("F_y", force[1]), ("F_z", force[2]), ("M", mass), ("g", g)];
+        assert_eq!(shaft.set(parameters), OK, "{}", shaft.last_message());
+        assert_eq!(shaft.set(&loads), OK, "{}", shaft.last_message());
+        shaft.initialize();
+        let q_sabb = get(&shaft, &["delta_x", "delta_y", "delta_z"]);
+
+        let load = [force[0], force[1] + mass * g, force[2]];
+        let element = Fmu::element("element");
+        assert_eq!(element.set(parameters), OK, "{}", element.last_message());
+        let statics = [("F_static_x", load[0]), ("F_static_y", load[1]), ("F_static_z", load[2])];
+        assert_eq!(element.set(&statics), OK, "{}", element.last_message());
+        element.initialize();
+        let q = get(&element, &["delta_static_x", "delta_static_y", "delta_static_z"]);
+        let scale = q_sabb.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        for k in 0..3 {
+            assert!((q[k] - q_sabb[k]).abs() <= 1e-9 * scale, "{parameters:?}: {q:?} against sabb.fmu's {q_sabb:?}");
+        }
+        // At that displacement, at rest, the element's force is the load.
+        set_inputs(&element, &[q[0], q[1], q[2], 0.0, 0.0, 0.0, 0.0]);
+        let fb = get(&element, &FB);
+        let norm = Vector3::from(load).norm();
+        for k in 0..3 {
+            assert!((fb[k] - load[k]).abs() <= 1e-9 * norm, "{parameters:?}: Fb {fb:?} against the load {load:?}");
+        }
+    }
+}
+
+#[test]
+fn delta_static_is_solved_in_initialization_mode_and_follows_its_load() {
+    let f = Fmu::element("element");
+    assert_eq!(f.setup(), OK);
+    assert_eq!(f.enter(), OK);
+    // No load: the centre (no clearance, no waviness).
+    assert_eq!(get(&f, &["delta_static_x", "delta_static_y", "delta_static_z"]), vec![0.0; 3]);
+    assert_eq!(f.set(&[("F_static_y", 1000.0)]), OK);
+    let light = get(&f, &["delta_static_y"])[0];
+    assert_eq!(f.set(&[("F_static_y", 4000.0)]), OK);
+    let heavy = get(&f, &["delta_static_y"])[0];
+    // Hertz: q grows as load^(2/3) where every loaded ball stays loaded; more balls take it.
+    assert!(light > 0.0 && heavy > light && heavy < light * 4f64.powf(2.0 / 3.0) * 1.01, "{light} {heavy}");
+    assert_eq!(f.exit(), OK, "{}", f.last_message());
+    assert_eq!(get(&f, &["delta_static_y"])[0], heavy);
+    let (status, after_init) = f.get_state();
+    assert_eq!(status, OK);
+    // A calculated parameter is never set, and F_static is fixed after initialization;
+    // each refusal is undone by restoring the FMU state.
+    assert_eq!(f.set(&[("delta_static_y", 1e-6)]), ERROR);
+    assert!(f.last_message().contains("delta_static_y is a calculated parameter"), "{}", f.last_message());
+    assert_eq!(f.set_state(after_init), OK, "{}", f.last_message());
+    assert_eq!(f.set(&[("F_static_y", 10.0)]), ERROR);
+    assert!(f.last_message().contains("F_static_y is a fixed parameter"), "{}", f.last_message());
+    assert_eq!(f.set_state(after_init), OK, "{}", f.last_message());
+    assert_eq!(get(&f, &["delta_static_y"])[0], heavy);
+    // Reset brings back the start value; an FMU state carries the load, also through bytes.
+    let bytes = f.serialize(after_init);
+    assert_eq!(f.reset(), OK);
+    assert_eq!(f.setup(), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(get(&f, &["F_static_y", "delta_static_y"]), vec![0.0, 0.0]);
+    let (status, restored) = f.deserialize(&bytes);
+    assert_eq!(status, OK, "{}", f.last_message());
+    assert_eq!(f.set_state(restored), OK, "{}", f.last_message());
+    assert_eq!(get(&f, &["F_static_y", "delta_static_y"]), vec![4000.0, heavy]);
+}
+
+#[test]
+fn a_static_load_out_of_range_is_refused_naming_it() {
+    let f = Fmu::element("element");
+    assert_eq!(f.set(&[("F_static_z", 2e6)]), ERROR);
+    let m = f.last_message();
+    assert!(m.contains("F_static_z = 2000000") && m.contains("[-1000000, 1000000] N"), "{m}");
+    assert_eq!(f.set(&[("F_static_z", f64::NAN)]), ERROR);
+}

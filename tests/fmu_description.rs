@@ -3,7 +3,7 @@
 use quick_xml::events::Event;
 use quick_xml::Reader;
 use sabb::fmi::instance::{Instance, Status};
-use sabb::fmi::variables::{Causality, Kind, MODEL_DESCRIPTION, VARIABLES};
+use sabb::fmi::variables::{element, Causality, Kind, VariableInfo, MODEL_DESCRIPTION, VARIABLES};
 use sabb::fmi::{Access, FmuInstance};
 
 #[derive(Debug, Default)]
@@ -20,13 +20,15 @@ struct XmlVariable {
     unit: Option<String>,
 }
 
-fn parse() -> (Vec<XmlVariable>, Vec<String>, Vec<usize>, Vec<String>) {
-    let mut reader = Reader::from_str(MODEL_DESCRIPTION);
+/// The variables, unit names, ModelStructure's Outputs and InitialUnknowns (their indices)
+/// and the log categories of a model description.
+fn parse(md: &str) -> (Vec<XmlVariable>, Vec<String>, [Vec<usize>; 2], Vec<String>) {
+    let mut reader = Reader::from_str(md);
     let mut variables = Vec::new();
     let mut units = Vec::new();
-    let mut outputs = Vec::new();
+    let mut structure = [Vec::new(), Vec::new()];
     let mut categories = Vec::new();
-    let mut in_outputs = false;
+    let mut section = None;
     loop {
         match reader.read_event().unwrap() {
             Event::Eof => break,
@@ -56,27 +58,38 @@ fn parse() -> (Vec<XmlVariable>, Vec<String>, Vec<usize>, Vec<String>) {
                     }
                     b"Unit" => units.push(attr("name").unwrap()),
                     b"Category" => categories.push(attr("name").unwrap()),
-                    b"Outputs" => in_outputs = true,
-                    b"Unknown" if in_outputs => outputs.push(attr("index").unwrap().parse().unwrap()),
+                    b"Outputs" => section = Some(0),
+                    b"InitialUnknowns" => section = Some(1),
+                    b"Unknown" => {
+                        if let Some(k) = section {
+                            structure[k].push(attr("index").unwrap().parse().unwrap());
+                        }
+                    }
                     _ => {}
                 }
             }
-            Event::End(e) if e.name().as_ref() == b"Outputs" => in_outputs = false,
+            Event::End(e) if matches!(e.name().as_ref(), b"Outputs" | b"InitialUnknowns") => section = None,
             _ => {}
         }
     }
-    (variables, units, outputs, categories)
+    (variables, units, structure, categories)
 }
 
 #[test]
 fn xml_and_value_reference_table_agree() {
-    let (xml, units, outputs, categories) = parse();
-    assert_eq!(xml.len(), VARIABLES.len());
-    for (x, v) in xml.iter().zip(VARIABLES) {
+    check_xml(MODEL_DESCRIPTION, VARIABLES);
+    check_xml(element::MODEL_DESCRIPTION, element::VARIABLES);
+}
+
+fn check_xml(md: &str, table: &[VariableInfo]) {
+    let (xml, units, [outputs, initial_unknowns], categories) = parse(md);
+    assert_eq!(xml.len(), table.len());
+    for (x, v) in xml.iter().zip(table) {
         assert_eq!(x.name, v.name);
         assert_eq!(x.vr, v.vr, "{}", v.name);
         assert_eq!(x.kind, format!("{:?}", v.kind), "{}", v.name);
-        assert_eq!(x.causality, format!("{:?}", v.causality).to_lowercase(), "{}", v.name);
+        let causality = format!("{:?}", v.causality);
+        assert_eq!(x.causality, causality[..1].to_lowercase() + &causality[1..], "{}", v.name);
         assert_eq!(x.variability, v.variability, "{}", v.name);
         assert_eq!((x.start, x.min, x.max), (v.start, v.min, v.max), "{}", v.name);
         assert!(x.has_description, "{} has no description", v.name);
@@ -84,9 +97,13 @@ fn xml_and_value_reference_table_agree() {
             assert!(units.contains(u), "unit {u} of {} has no UnitDefinition", v.name);
         }
     }
-    let expected: Vec<usize> =
-        VARIABLES.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output).map(|(i, _)| i + 1).collect();
-    assert_eq!(outputs, expected, "ModelStructure/Outputs lists every output by its 1-based index");
+    let indices = |keep: &dyn Fn(Causality) -> bool| -> Vec<usize> {
+        table.iter().enumerate().filter(|(_, v)| keep(v.causality)).map(|(i, _)| i + 1).collect()
+    };
+    assert_eq!(outputs, indices(&|c| c == Causality::Output), "ModelStructure/Outputs: every output by its index");
+    // FMI 2.0 §2.2.8: the outputs and the calculated parameters (there are no states).
+    let initial = indices(&|c| matches!(c, Causality::Output | Causality::CalculatedParameter));
+    assert_eq!(initial_unknowns, initial, "ModelStructure/InitialUnknowns");
     for c in ["logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"] {
         assert!(categories.iter().any(|x| x == c), "log category {c}");
     }

@@ -435,7 +435,8 @@ fn bad_value_references_are_refused(model: &'static Model) {
 fn non_finite_and_absurd_values_are_refused_naming_the_variable_and_range() {
     let mut cases = 0;
     for (model, v) in MODELS.iter().flat_map(|m| m.variables.iter().map(move |v| (*m, v))) {
-        if v.causality == Causality::Output {
+        // Outputs and calculated parameters are never settable (their refusal names no range).
+        if matches!(v.causality, Causality::Output | Causality::CalculatedParameter) {
             continue;
         }
         let watched = [names(model).input.0, "sigma", names(model).output];

@@ -1,5 +1,5 @@
 """The flexible rotor on two sabb_element bearings in libcosim, in one command: builds
-the partner FMUs, runs OspSystemStructure.xml as report.toml describes, and writes the
+the FMUs it needs when they are missing (sabb_element.fmu and the partners), runs OspSystemStructure.xml as report.toml describes, and writes the
 orbit figure and the CSV into OUT (default flexible_rotor_run/). The same system as an
 SSP file is ssp/SystemStructure.ssd (tests/python/test_coupling.py runs both).
 
@@ -14,12 +14,13 @@ ROOT = HERE.parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 sys.path.insert(0, str(ROOT / "examples" / "partners"))
 
-from build import build  # noqa: E402
+from build import build, sabb_fmus  # noqa: E402
 from sabb_studies.system import system_section  # noqa: E402
 
 
 def main(argv: list[str]) -> int:
     out = Path(argv[0] if argv else "flexible_rotor_run")
+    sabb_fmus()
     build(ROOT / "target" / "partners")
     section = system_section(HERE / "report.toml", out)
     print(f"{section['title']}: wrote " + ", ".join(str(out / f) for f in section["files"]))

@@ -8,7 +8,7 @@
 
 use nalgebra::Vector3;
 
-use super::contact::Bearing;
+use super::contact::{Angles, Bearing};
 use super::dynamics::Inputs;
 use super::params::BearingError;
 
@@ -27,19 +27,39 @@ pub struct Equilibrium {
 
 impl Bearing {
     /// Solves F_b(q) = (F_x + F_u sin θ_s, F_y + M g + F_u cos θ_s, F_z) at shaft angle
-    /// `theta_s` and inputs `u`, starting from q = 0.
+    /// `theta_s` and inputs `u`, starting from q = 0: sabb.fmu's starting point.
     pub fn static_equilibrium(&self, theta_s: f64, u: &Inputs) -> Result<Equilibrium, BearingError> {
         let p = self.params();
         let angles = &self.angles(theta_s);
+        let load = |q: &Vector3<f64>| self.external_force(q, angles, u);
+        let scale = load(&Vector3::zeros()).norm().max(p.mass * p.g.abs());
+        self.equilibrium_of(angles, load, scale)
+    }
+
+    /// Solves F_b(q) = `load` at shaft angle `theta_s`, starting from q = 0: the journal
+    /// displacement at which the balls carry a given static load (the force element's
+    /// `delta_static`). The residual is within 1e-10 of |load|, or of 1 N for a smaller load.
+    pub fn equilibrium_under(&self, theta_s: f64, load: &Vector3<f64>) -> Result<Equilibrium, BearingError> {
+        self.equilibrium_of(&self.angles(theta_s), |_| *load, load.norm().max(1.0))
+    }
+
+    /// Newton's method for F_b(q) = load(q) from q = 0, done when the residual is within
+    /// 1e-10·`scale` (N) and no longer shrinks.
+    fn equilibrium_of(
+        &self,
+        angles: &Angles,
+        load_at: impl Fn(&Vector3<f64>) -> Vector3<f64>,
+        scale: f64,
+    ) -> Result<Equilibrium, BearingError> {
+        let p = self.params();
         let mut q = Vector3::zeros();
-        let scale = self.external_force(&q, angles, u).norm().max(p.mass * p.g.abs());
         let accept = 1e-10 * scale;
         // Regularisation for directions without contact stiffness: one ball at 1 nm.
         let mu_floor = 1.5 * p.k_contact * (1e-9f64).sqrt() * 1e-3;
         let mut best = f64::INFINITY;
         let mut previous = f64::INFINITY;
         for iteration in 0..MAX_ITERATIONS {
-            let load = self.external_force(&q, angles, u);
+            let load = load_at(&q);
             let (f_b, k_t) = self.restoring_force_and_tangent(&q, angles);
             let residual = f_b - load;
             let norm = residual.norm();
@@ -87,7 +107,7 @@ impl Bearing {
                 };
             }
         }
-        let load = self.external_force(&q, angles, u);
+        let load = load_at(&q);
         let norm = (self.restoring_force(&q, angles) - load).norm();
         if norm <= accept {
             Ok(Equilibrium { displacement: q, residual: norm, iterations: MAX_ITERATIONS })

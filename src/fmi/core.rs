@@ -548,7 +548,7 @@ pub(crate) fn check_step(t: f64, tc: f64, h: f64, stop: Option<f64>) -> Result<f
 pub(crate) fn check_settable(phase: Phase, v: &VariableInfo, value: f64) -> Result<(), Refusal> {
     let settable = match v.causality {
         Causality::Input => true,
-        Causality::Output => false,
+        Causality::Output | Causality::CalculatedParameter => false,
         Causality::Parameter => phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) != 0,
     };
     let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
@@ -566,6 +566,9 @@ pub(crate) fn check_settable(phase: Phase, v: &VariableInfo, value: f64) -> Resu
 fn not_settable(phase: Phase, v: &VariableInfo, value: f64) -> Refusal {
     match v.causality {
         Causality::Output => return refuse(format!("{} is an output and cannot be set", v.name)),
+        Causality::CalculatedParameter => {
+            return refuse(format!("{} is a calculated parameter: the FMU computes it and it cannot be set", v.name))
+        }
         Causality::Parameter if phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) == 0 => {
             return refuse(format!(
                 "{} is a fixed parameter: it can be set only before fmi2ExitInitializationMode",

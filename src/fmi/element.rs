@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 
-use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces};
+use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces, Equilibrium};
 
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
@@ -14,7 +14,7 @@ use super::core::{
 };
 use super::core::{SavedState, Snapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
-use super::variables::element::{lookup, vr, GUID, VARIABLES};
+use super::variables::element::{lookup, start, vr, GUID, VARIABLES};
 use super::variables::{Causality, Kind, VariableInfo};
 
 /// The element's seven inputs, in the order of their value references.
@@ -33,6 +33,8 @@ const INPUT_SCALES: [f64; INPUTS] = [1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3, 1.0];
 pub struct ElementState {
     pub phase: Phase,
     pub params: BearingParams,
+    /// The parameters F_static_x, _y, _z (N).
+    pub static_load: [f64; 3],
     pub start_time: f64,
     pub stop_time: Option<f64>,
     /// (δx, δy, δz, vx, vy, vz, ω_s) and their rates.
@@ -43,11 +45,13 @@ pub struct ElementState {
     pub last_successful_time: f64,
 }
 
-/// The bearing of the current parameters, and what it computed at the last journal
-/// position, velocity and shaft angle asked about.
+/// The bearing of the current parameters, what it computed at the last journal
+/// position, velocity and shaft angle asked about, and the static equilibrium of the
+/// parameters once asked for.
 struct Model {
     bearing: Bearing,
     evaluated: Option<(Key, Evaluated)>,
+    equilibrium: Option<Equilibrium>,
 }
 
 /// (δ, v, θ_s) bit for bit: what an evaluation depends on besides the parameters.
@@ -71,6 +75,7 @@ struct Evaluated {
 pub struct ElementInstance {
     core: Core,
     params: BearingParams,
+    static_load: [f64; 3],
     start_time: f64,
     stop_time: Option<f64>,
     inputs: [f64; INPUTS],
@@ -104,6 +109,7 @@ impl ElementInstance {
             core: Core::new(name, logger, logging_on),
             theta_s: params.theta0_s,
             params,
+            static_load: Self::start_static_load(),
             start_time: 0.0,
             stop_time: None,
             inputs: Self::start_inputs(),
@@ -115,6 +121,10 @@ impl ElementInstance {
         };
         instance.core.log_event("fmi2Instantiate: force element created (co-simulation)");
         instance
+    }
+
+    fn start_static_load() -> [f64; 3] {
+        [start::F_STATIC_X, start::F_STATIC_Y, start::F_STATIC_Z]
     }
 
     fn start_inputs() -> [f64; INPUTS] {
@@ -130,7 +140,11 @@ impl ElementInstance {
     }
 
     fn model(&mut self) -> &mut Model {
-        self.model.get_or_insert_with(|| Model { bearing: Bearing::new(self.params.clone()), evaluated: None })
+        self.model.get_or_insert_with(|| Model {
+            bearing: Bearing::new(self.params.clone()),
+            evaluated: None,
+            equilibrium: None,
+        })
     }
 
     fn bearing(&mut self) -> &Bearing {
@@ -179,6 +193,18 @@ impl ElementInstance {
         let fresh = Evaluated { force: d.force(), derivatives: None, summary: None };
         let (_, e) = model.evaluated.get_or_insert((k, fresh));
         e.derivatives.insert(d)
+    }
+
+    /// The journal displacement at which the balls carry F_static at θ0_s
+    /// ([`Bearing::equilibrium_under`]), solved once per set of parameters.
+    fn static_equilibrium(&mut self) -> Result<Equilibrium, Refusal> {
+        let (load, theta0) = (Vector3::from(self.static_load), self.params.theta0_s);
+        let model = self.model();
+        if let Some(e) = model.equilibrium {
+            return Ok(e);
+        }
+        let e = model.bearing.equilibrium_under(theta0, &load).map_err(|e| no_static_equilibrium(&load, e))?;
+        Ok(*model.equilibrium.insert(e))
     }
 
     fn summary(&mut self) -> ContactSummary {
@@ -312,6 +338,7 @@ impl ElementInstance {
         ElementState {
             phase: self.core.phase,
             params: self.params.clone(),
+            static_load: self.static_load,
             start_time: self.start_time,
             stop_time: self.stop_time,
             inputs: self.inputs,
@@ -330,6 +357,11 @@ impl ElementInstance {
         }
         if let Err(e) = state.params.validate() {
             return Err(refuse(format!("the FMU state is not valid: {e}")));
+        }
+        for (i, &x) in state.static_load.iter().enumerate() {
+            let v = lookup(vr::F_STATIC_X + i as u32).expect("F_static is in the table");
+            check_settable(Phase::Instantiated, v, x)
+                .map_err(|e| refuse(format!("the FMU state is not valid: {}", e.message)))?;
         }
         let finite = state.inputs.iter().chain(&state.rates).all(|x| x.is_finite())
             && [state.start_time, state.time, state.theta_s, state.last_successful_time].iter().all(|x| x.is_finite());
@@ -367,6 +399,10 @@ impl Variables for ElementInstance {
             return Ok(Self::stiffness_output(d, r).expect("a stiffness output"));
         }
         Ok(match r {
+            vr::F_STATIC_X..=vr::F_STATIC_Z => self.static_load[(r - vr::F_STATIC_X) as usize],
+            vr::DELTA_STATIC_X..=vr::DELTA_STATIC_Z => {
+                self.static_equilibrium()?.displacement[(r - vr::DELTA_STATIC_X) as usize]
+            }
             vr::THETA_S => self.shaft_angle(),
             vr::OMEGA_C => {
                 let omega = self.inputs[vr::OMEGA_S as usize];
@@ -407,12 +443,14 @@ impl ElementInstance {
     #[cold]
     fn set_with_parameters(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
         let (mut inputs, mut rates) = (self.inputs, self.rates);
-        let mut params = self.params.clone();
+        let (mut params, mut static_load) = (self.params.clone(), self.static_load);
         for (r, value) in pairs {
             let v = Self::variable(r, kind)?;
             check_settable(self.core.phase, v, value)?;
             if v.causality == Causality::Input {
                 (inputs[r as usize], rates[r as usize]) = (value, 0.0);
+            } else if (vr::F_STATIC_X..=vr::F_STATIC_Z).contains(&r) {
+                static_load[(r - vr::F_STATIC_X) as usize] = value;
             } else {
                 let known = params.set(v.name, value);
                 debug_assert!(known, "every parameter of the element is a bearing parameter");
@@ -420,10 +458,19 @@ impl ElementInstance {
             }
         }
         self.model = None;
-        self.params = params;
+        (self.params, self.static_load) = (params, static_load);
         (self.inputs, self.rates) = (inputs, rates);
         Ok(Status::Ok)
     }
+}
+
+/// The refusal when no journal displacement carries the static load.
+#[cold]
+fn no_static_equilibrium(load: &Vector3<f64>, e: crate::bearing::BearingError) -> Refusal {
+    refuse(format!(
+        "delta_static: no journal displacement found that carries F_static = ({}, {}, {}) N: {e}",
+        load.x, load.y, load.z
+    ))
 }
 
 /// The refusal of a known of fmi2GetDirectionalDerivative: not an input, or a seed that
@@ -470,6 +517,11 @@ impl FmuInstance for ElementInstance {
             s.params.validate().map_err(|e| refuse(format!("cannot initialize: {e}")))?;
             // Built now, so that no exchange allocates.
             s.bearing();
+            // A static load asked for is solved now, and refused now if it has no equilibrium
+            // (with none, delta_static is solved when read: 0 without clearance or waviness).
+            if s.static_load != [0.0; 3] {
+                s.static_equilibrium().map_err(|e| refuse(format!("cannot initialize: {}", e.message)))?;
+            }
             s.theta_s = s.params.theta0_s;
             s.time = s.start_time;
             s.core.phase = Phase::StepComplete;
@@ -483,6 +535,7 @@ impl FmuInstance for ElementInstance {
         self.call("fmi2Reset", mask::RESET, |s| {
             s.core.phase = Phase::Instantiated;
             s.params = BearingParams::default();
+            s.static_load = Self::start_static_load();
             s.theta_s = s.params.theta0_s;
             (s.start_time, s.stop_time, s.time) = (0.0, None, 0.0);
             (s.inputs, s.rates) = (Self::start_inputs(), [0.0; INPUTS]);
@@ -583,11 +636,11 @@ impl FmuInstance for ElementInstance {
                 return Err(refuse("the FMU state is not one of sabb_element's"));
             };
             Self::check_restorable(state)?;
-            if s.params != state.params {
+            if s.params != state.params || s.static_load != state.static_load {
                 s.model = None;
             }
             s.core.phase = state.phase;
-            s.params = state.params.clone();
+            (s.params, s.static_load) = (state.params.clone(), state.static_load);
             (s.start_time, s.stop_time) = (state.start_time, state.stop_time);
             (s.inputs, s.rates) = (state.inputs, state.rates);
             (s.time, s.theta_s) = (state.time, state.theta_s);
@@ -622,6 +675,7 @@ impl ElementState {
         let mut e = Encoder(Vec::with_capacity(512));
         e.u8(self.phase as u8);
         encode_params(&mut e, &self.params, VARIABLES);
+        self.static_load.iter().for_each(|x| e.f64(*x));
         e.f64(self.start_time);
         e.optional(self.stop_time);
         self.inputs.iter().chain(&self.rates).for_each(|x| e.f64(*x));
@@ -635,6 +689,7 @@ impl ElementState {
         let mut d = Decoder { bytes: unframe(GUID, bytes)? };
         let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
         let params = decode_params(&mut d, VARIABLES)?;
+        let static_load = [d.f64()?, d.f64()?, d.f64()?];
         let (start_time, stop_time) = (d.f64()?, d.optional()?);
         let (mut inputs, mut rates) = ([0.0; INPUTS], [0.0; INPUTS]);
         for x in inputs.iter_mut().chain(rates.iter_mut()) {
@@ -644,6 +699,17 @@ impl ElementState {
         if !d.bytes.is_empty() {
             return Err("the serialized state has trailing bytes");
         }
-        Ok(Self { phase, params, start_time, stop_time, inputs, rates, time, theta_s, last_successful_time })
+        Ok(Self {
+            phase,
+            params,
+            static_load,
+            start_time,
+            stop_time,
+            inputs,
+            rates,
+            time,
+            theta_s,
+            last_successful_time,
+        })
     }
 }

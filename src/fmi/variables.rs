@@ -15,6 +15,8 @@ pub enum Causality {
     Input,
     Output,
     Parameter,
+    /// Computed from the parameters during initialization (fixed afterwards); never set.
+    CalculatedParameter,
 }
 
 /// One variable as declared.

@@ -127,9 +127,12 @@ def test_the_flexible_rotor_on_two_bearings_runs_in_libcosim(partners, element_f
     total = r["bearing_A.Ft_y"][-200:].mean() + r["bearing_B.Ft_y"][-200:].mean()
     assert abs(total - weight) <= 1e-3 * weight, (total, weight)
     assert abs(r["rotor.delta_A_y"][-1] - r["rotor.delta_B_y"][-1]) <= 1e-3 * r["rotor.delta_A_y"][-1]
-    # ... at the deflection sabb gives for half of it, and the drivetrain spins them up.
-    half = equilibrium(str(ROOT / "target/fmu/sabb.fmu"), {"load_x": 0.0, "load_y": weight / 2 - 2.0 * 9.81, "load_z": 0.0})
-    assert abs(r["rotor.delta_A_y"][-200:].mean() - half[1]) <= 2e-3 * half[1]
+    # ... at the deflection that carries half of it (the element's own static equilibrium),
+    # and the drivetrain spins them up.
+    h = simulate_fmu(element_fmu_path, stop_time=1e-3, output_interval=1e-3, start_values={"F_static_y": weight / 2},
+                     output=["delta_static_y"])
+    half = h["delta_static_y"][0]
+    assert abs(r["rotor.delta_A_y"][-200:].mean() - half) <= 2e-3 * half
     assert r["drivetrain.omega_s"][-1] > 50.0
 
 
@@ -156,3 +159,12 @@ def test_the_flexible_rotor_runs_in_one_command(tmp_path, partners):
     assert (tmp_path / "flexible_rotor_orbits.png").stat().st_size > 10_000
     data = np.loadtxt(tmp_path / "flexible_rotor.csv", delimiter=",", skiprows=1)
     assert data.shape == (6000, 7) and np.all(np.isfinite(data))
+
+
+def test_the_rigid_rotor_example_runs_in_one_command(partners):
+    """The README's command for examples/rigid_rotor/run_fmpy.py, as a user types it."""
+    r = subprocess.run([sys.executable, str(ROOT / "examples" / "rigid_rotor" / "run_fmpy.py"), "1e-5", "0.0025"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    errors = [float(x) for x in r.stdout.strip().splitlines()[-1].split("=")[-1].split("/")]
+    assert len(errors) == 3 and all(0 < e <= 1e-2 for e in errors), r.stdout
