@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what the project needs on a fresh Debian machine with Rust and Python 3:
 # libclang-dev (bindgen, for fmi-sys), the Rust target x86_64-pc-windows-gnu and Debian's
-# mingw-w64 (the FMUs' win64 binary), and a Python venv with the pinned requirements.
+# mingw-w64 (the FMUs' win64 binary), and a Python venv with the pinned requirements (among
+# them cargo-zigbuild and ziglang, which link the linux64 binary against glibc 2.17).
 # Idempotent: does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! modelDescription.xml
-//! binaries/linux64/<modelIdentifier>.so
+//! binaries/linux64/<modelIdentifier>.so             (linked by zig against glibc 2.17)
 //! binaries/win64/<modelIdentifier>.dll              (cross-built with mingw-w64)
 //! documentation/index.html
 //! documentation/model.md                          (docs/model.md: what the FMU implements)
@@ -31,35 +31,46 @@ fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("fmu-packaging sits in the workspace").to_path_buf()
 }
 
-/// An FMI platform this command builds: its folder under binaries/, the Rust target
-/// (None: the host), and the file name cargo gives the library there.
+/// An FMI platform this command builds: its folder under binaries/, the Rust target, the
+/// linker when it is not the target's default (a path in the workspace), and the file
+/// name cargo gives the library there.
 struct Platform {
     name: &'static str,
-    target: Option<&'static str>,
+    target: &'static str,
+    linker: Option<&'static str>,
     library: &'static str,
     extension: &'static str,
 }
 
 const PLATFORMS: [Platform; 2] = [
-    Platform { name: "linux64", target: None, library: "libsabb.so", extension: "so" },
-    Platform { name: "win64", target: Some("x86_64-pc-windows-gnu"), library: "sabb.dll", extension: "dll" },
+    // Linked by zig against glibc 2.17, so that the .so loads on Linux distributions back to
+    // RHEL 7 and Ubuntu 14.04 (tests/linux.rs checks its symbol versions).
+    Platform {
+        name: "linux64",
+        target: "x86_64-unknown-linux-gnu",
+        linker: Some("fmu-packaging/zig-cc-glibc-2.17"),
+        library: "libsabb.so",
+        extension: "so",
+    },
+    // The linker is mingw-w64's gcc, set in .cargo/config.toml.
+    Platform { name: "win64", target: "x86_64-pc-windows-gnu", linker: None, library: "sabb.dll", extension: "dll" },
 ];
 
 fn build_cdylib(root: &Path, platform: &Platform) -> Result<Vec<u8>, String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut args = vec!["build", "--release", "--lib", "-p", "sabb"];
-    if let Some(target) = platform.target {
-        args.extend(["--target", target]);
+    let args = ["build", "--release", "--lib", "-p", "sabb", "--target", platform.target];
+    let mut command = Command::new(cargo);
+    command.args(args).current_dir(root);
+    if let Some(linker) = platform.linker {
+        let variable = format!("CARGO_TARGET_{}_LINKER", platform.target.to_uppercase().replace('-', "_"));
+        command.env(variable, root.join(linker));
     }
-    let status = Command::new(cargo).args(&args).current_dir(root).status().map_err(|e| e.to_string())?;
+    let status = command.status().map_err(|e| e.to_string())?;
     if !status.success() {
         return Err(format!("`cargo {}` failed", args.join(" ")));
     }
     let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
-    let dir = match platform.target {
-        Some(t) => target.join(t).join("release"),
-        None => target.join("release"),
-    };
+    let dir = target.join(platform.target).join("release");
     std::fs::read(dir.join(platform.library)).map_err(|e| format!("{}: {e}", dir.join(platform.library).display()))
 }
 
@@ -144,7 +155,10 @@ fn main() {
             Ok(library) => libraries.push((platform, library)),
             Err(e) => {
                 eprintln!("fmu-packaging: cannot build the {} binary: {e}", platform.name);
-                eprintln!("fmu-packaging: `bash scripts/setup.sh` installs what it needs (Rust target, mingw-w64)");
+                eprintln!(
+                    "fmu-packaging: `bash scripts/setup.sh` installs what it needs (Rust targets, mingw-w64, \
+                     cargo-zigbuild and zig in .venv)"
+                );
                 std::process::exit(1);
             }
         }
