@@ -59,17 +59,22 @@ const PLATFORMS: [Platform; 2] = [
 fn build_cdylib(root: &Path, platform: &Platform) -> Result<Vec<u8>, String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let args = ["build", "--release", "--lib", "-p", "sabb", "--target", platform.target];
+    let mut target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
     let mut command = Command::new(cargo);
     command.args(args).current_dir(root);
     if let Some(linker) = platform.linker {
         let variable = format!("CARGO_TARGET_{}_LINKER", platform.target.to_uppercase().replace('-', "_"));
         command.env(variable, root.join(linker));
+        // A target directory of its own: where the target is the host's, cargo links the
+        // build scripts with that linker too, and would rebuild the host's artifacts for
+        // every other command (cargo test, the examples) after each packaging.
+        target = target.join(format!("linker-{}", platform.name));
+        command.env("CARGO_TARGET_DIR", &target);
     }
     let status = command.status().map_err(|e| e.to_string())?;
     if !status.success() {
         return Err(format!("`cargo {}` failed", args.join(" ")));
     }
-    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
     let dir = target.join(platform.target).join("release");
     std::fs::read(dir.join(platform.library)).map_err(|e| format!("{}: {e}", dir.join(platform.library).display()))
 }
