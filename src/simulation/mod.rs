@@ -394,6 +394,11 @@ impl Simulation {
             // linearization): it pays where it holds more than one communication point, and not
             // where the inputs change at every point (a coupled rotor's forces) and each
             // step ahead would be dropped at the next.
+            // Held inputs that jumped here, after the first step (a coupled master's load):
+            // the first step may take the jump's transient in one exponential step.
+            if self.now.inputs_changed && self.now.inputs.rate == Inputs::default() && solver.proposed_step() > 0.0 {
+                return solver.integrate_after_jump(&problem, t, y, t_end, stats);
+            }
             if self.now.inputs_changed || communication_step > LOOK_AHEAD_FRACTION * solver.proposed_step() {
                 return solver.integrate(&problem, t, y, t_end, stats);
             }

@@ -4,12 +4,14 @@
 //! state private and writes and reads it itself ([`Sink`], [`Source`]).
 
 mod bdf;
+mod exponential;
 mod linear;
 mod rk4;
 mod rosenbrock;
 mod span;
 
 pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
+pub use exponential::{exprb43_step, phi_actions, phi_functions, scaled_norm, ExponentialStep, Phi, SERIES_NORM};
 pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rosenbrock;

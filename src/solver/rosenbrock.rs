@@ -30,6 +30,7 @@
 
 use nalgebra::Const;
 
+use super::exponential::{exprb43_step, scaled_norm};
 use super::{
     Factorizable, Integrator, Linearization, Matrix, OdeProblem, RestoreError, ShiftedJacobian, Sink, SolverError,
     Source, Stats, SwitchLanding, Vector, MAX_STEPS_PER_CALL, MIN_STEP,
@@ -238,6 +239,13 @@ pub const ROS34PW2_PUBLISHED: WMethod<4> = WMethod {
 /// estimate is of order 2 and the acceleration output, a small residual of large forces
 /// in the stiff regime, sees more of its error than the estimate does (docs/tuning.md).
 const W_STEP_MAX_ERROR: f64 = 0.2;
+/// The largest error an EXPRB43 step over a jump of the inputs may leave one step later
+/// ([`Rosenbrock::integrate_after_jump`]), as a fraction of the tolerance (docs/tuning.md).
+const JUMP_STEP_MAX_ERROR: f64 = 1.0;
+/// The largest ∞-norm of h·J (in the error weights' units) at which that step is tried:
+/// beyond, the interval is too long for the linearization to hold across it, and the
+/// step's matrix functions cost as much as the Rosenbrock steps it would save.
+const JUMP_STEP_MAX_NORM: f64 = 100.0;
 
 /// The most W-step chances passed up after a run of rejected ones.
 const MAX_W_BACKOFF: u32 = 64;
@@ -438,6 +446,54 @@ impl<const N: usize> Rosenbrock<N>
 where
     Const<N>: Factorizable,
 {
+    /// [`Integrator::integrate`] over an interval that starts with a jump of the inputs
+    /// (a coupled master's held load). Where no W-step is taken and the interval is stiff,
+    /// the first step is tried as one EXPRB43 step to `t_end` ([`super::exponential`]),
+    /// which takes the jump's stiff transient exactly where the problem is nearly linear;
+    /// RODAS4P resolves it in many short steps. It is taken where the error it leaves one step later, e^(hJ)·e, is
+    /// within [`JUMP_STEP_MAX_ERROR`] of the tolerance, it crosses no switch and it is
+    /// finite; otherwise RODAS4P starts from its linearization. It is tried only where the
+    /// controller plans two steps or more to `t_end`, and leaves the plan as it was.
+    pub fn integrate_after_jump<P: OdeProblem<N>>(
+        &mut self,
+        problem: &P,
+        t: &mut f64,
+        y: &mut Vector<N>,
+        t_end: f64,
+        stats: &mut Stats,
+    ) -> Result<(), SolverError> {
+        self.advance(problem, t, y, t_end, stats, false, true)
+    }
+
+    /// The state at `t_end` after the EXPRB43 step of [`Rosenbrock::integrate_after_jump`],
+    /// if it is taken; one tried and not taken counts as rejected.
+    fn jump_step<P: OdeProblem<N>>(
+        &self,
+        problem: &P,
+        t: f64,
+        y: &Vector<N>,
+        t_end: f64,
+        lin: &Linearization<N>,
+        stats: &mut Stats,
+    ) -> Option<Vector<N>> {
+        // Tried where the interval is stiff, longer than the fastest decay time 1/|J_ii|
+        // (there the jump's transient costs RODAS4P many steps; elsewhere one step of its
+        // own is cheaper), and not so long that the linearization cannot hold across it.
+        let h = t_end - t;
+        let fastest = (0..N).map(|i| lin.dfdy[(i, i)].abs()).fold(0.0, f64::max);
+        if h * fastest < 1.0 || scaled_norm(&lin.dfdy, h, &self.atol) > JUMP_STEP_MAX_NORM {
+            return None;
+        }
+        let taken = exprb43_step(problem, t, y, h, lin, &self.atol, stats).filter(|s| {
+            self.error_norm(y, &s.y, &s.error_one_step_later) <= JUMP_STEP_MAX_ERROR
+                && problem.first_switch(t, y, t_end, &s.y).is_none()
+        });
+        if taken.is_none() {
+            stats.rejected_steps += 1;
+        }
+        taken.map(|s| s.y)
+    }
+
     /// The step the controller would take next (s), within the largest step; 0 before
     /// the first step, when it has no estimate yet.
     pub fn proposed_step(&self) -> f64 {
@@ -455,10 +511,12 @@ where
         t_max: f64,
         stats: &mut Stats,
     ) -> Result<(), SolverError> {
-        self.advance(problem, t, y, t_max, stats, true)
+        self.advance(problem, t, y, t_max, stats, true, false)
     }
 
-    /// Steps to `t_end`, or, with `one_step`, until the first accepted step.
+    /// Steps to `t_end`, or, with `one_step`, until the first accepted step; with
+    /// `after_jump`, the first step as [`Rosenbrock::integrate_after_jump`] says.
+    #[allow(clippy::too_many_arguments)]
     fn advance<P: OdeProblem<N>>(
         &mut self,
         problem: &P,
@@ -467,7 +525,9 @@ where
         t_end: f64,
         stats: &mut Stats,
         one_step: bool,
+        after_jump: bool,
     ) -> Result<(), SolverError> {
+        let mut jump_pending = after_jump;
         if self.next_step <= 0.0 || !self.next_step.is_finite() {
             self.next_step = 1e-6;
         }
@@ -526,6 +586,19 @@ where
                 problem.linearize(*t, y)
             });
             self.kept = Some(KeptLinearization { dfdy: lin.dfdy, dfdt: lin.dfdt });
+            // Here no W-step was taken, and the controller plans two steps or more to t_end
+            // (where a W-step is taken, or one RODAS4P step will do, that is cheaper).
+            if std::mem::take(&mut jump_pending) && 2.0 * planned <= remaining {
+                if let Some(y_new) = self.jump_step(problem, *t, y, t_end, lin, stats) {
+                    (*t, *y) = (t_end, y_new);
+                    stats.accepted_steps += 1;
+                    problem.step_accepted(*t, y);
+                    if one_step {
+                        break;
+                    }
+                    continue;
+                }
+            }
             let outcome = Self::attempt(&RODAS4P, problem, *t, y, h, lin, stats)
                 .map(|(y_new, k)| (y_new, self.error_norm(y, &y_new, &k[5])));
             let (y_new, norm) = match outcome {
@@ -608,7 +681,7 @@ where
         t_end: f64,
         stats: &mut Stats,
     ) -> Result<(), SolverError> {
-        self.advance(problem, t, y, t_end, stats, false)
+        self.advance(problem, t, y, t_end, stats, false, false)
     }
 }
 
@@ -736,6 +809,101 @@ mod tests {
             u[i] = (z * a + c) / (1.0 / t.tableau.gamma - z);
         }
         (1.0 + (0..4).map(|i| t.tableau.m[i] * u[i]).sum::<f64>(), (0..4).map(|i| t.error[i] * u[i]).sum())
+    }
+
+    /// An overdamped oscillator, x'' = F − c·x' − k·x, under a held force that jumps at every
+    /// communication point (components 0 and 3; 6 is the clock), as a coupled bearing is.
+    struct HeldForce {
+        k: f64,
+        c: f64,
+        force: std::cell::Cell<f64>,
+    }
+
+    impl OdeProblem<7> for HeldForce {
+        fn rhs(&self, _t: f64, y: &State) -> State {
+            let mut d = State::zeros();
+            d[0] = y[3];
+            d[3] = self.force.get() - self.c * y[3] - self.k * y[0];
+            d[6] = 1.0;
+            d
+        }
+        fn linearize(&self, t: f64, y: &State) -> Linearization<7> {
+            let mut j = Matrix::<7>::zeros();
+            j[(0, 3)] = 1.0;
+            j[(3, 0)] = -self.k;
+            j[(3, 3)] = -self.c;
+            Linearization { f: self.rhs(t, y), dfdy: j, dfdt: State::zeros() }
+        }
+    }
+
+    /// 20 ms of that at 1e-5 s communication steps, the force 100·sin(2π·100 Hz·t) held
+    /// over each; every step after the first through `integrate_after_jump` if `jumps`.
+    /// The final state and the accepted steps.
+    fn held_force_run(tolerance: f64, jumps: bool) -> (State, u64) {
+        // The bearing's stiff regime: k = (2π·1.5 kHz)², c/k = σ = 2.5 ms.
+        let k = (2.0 * std::f64::consts::PI * 1500.0f64).powi(2);
+        let p = HeldForce { k, c: 0.0025 * k, force: std::cell::Cell::new(0.0) };
+        let mut nominal = State::from_element(1.0);
+        (nominal[0], nominal[3]) = (1e-6, 4e-4);
+        let mut solver = Rosenbrock::new(tolerance, nominal);
+        let (mut t, mut y, mut stats) = (0.0, State::zeros(), Stats::default());
+        for n in 0..2000 {
+            p.force.set(100.0 * (2.0 * std::f64::consts::PI * 100.0 * t).sin());
+            let t_end = (n + 1) as f64 * 1e-5;
+            if jumps && n > 0 {
+                solver.integrate_after_jump(&p, &mut t, &mut y, t_end, &mut stats).unwrap();
+            } else {
+                solver.integrate(&p, &mut t, &mut y, t_end, &mut stats).unwrap();
+            }
+        }
+        (y, stats.accepted_steps)
+    }
+
+    #[test]
+    fn a_held_jump_of_a_stiff_problem_is_one_exponential_step() {
+        let (reference, _) = held_force_run(1e-12, false);
+        let (rodas, rodas_steps) = held_force_run(1e-7, false);
+        let (jumps, jump_steps) = held_force_run(1e-7, true);
+        // RODAS4P resolves each jump's transient in several steps; one exponential step,
+        // exact on this linear problem, takes it whole.
+        assert!(rodas_steps > 3 * 2000, "{rodas_steps}");
+        assert!(jump_steps < 2000 + 100, "{jump_steps}");
+        for (y, what) in [(rodas, "RODAS4P"), (jumps, "jump steps")] {
+            for c in [0, 3] {
+                assert!(
+                    (y[c] - reference[c]).abs() <= 1e-6 * reference[c].abs(),
+                    "{what}: {} against {}",
+                    y[c],
+                    reference[c]
+                );
+            }
+        }
+        // Exact on a linear problem, it stays so at any tolerance.
+        let (tight, tight_steps) = held_force_run(1e-11, true);
+        assert!(tight_steps < 2000 + 100, "{tight_steps}");
+        for c in [0, 3] {
+            assert!(
+                (tight[c] - reference[c]).abs() <= 1e-9 * reference[c].abs(),
+                "{} against {}",
+                tight[c],
+                reference[c]
+            );
+        }
+    }
+
+    #[test]
+    fn a_jump_on_an_interval_that_is_not_stiff_is_stepped_as_before() {
+        // The oscillator's fastest rate is 2ζω ≈ 63 1/s: 1 ms is far from stiff there.
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 0.0 };
+        let (mut a, mut b) =
+            (Rosenbrock::new(1e-8, State::from_element(1.0)), Rosenbrock::new(1e-8, State::from_element(1.0)));
+        let (mut ya, mut yb) = (State::from_element(0.5), State::from_element(0.5));
+        let (mut ta, mut tb, mut sa, mut sb) = (0.0, 0.0, Stats::default(), Stats::default());
+        for n in 1..=50 {
+            a.integrate(&o, &mut ta, &mut ya, n as f64 * 1e-3, &mut sa).unwrap();
+            b.integrate_after_jump(&o, &mut tb, &mut yb, n as f64 * 1e-3, &mut sb).unwrap();
+        }
+        assert_eq!((ya, sa), (yb, sb));
     }
 
     #[test]
