@@ -447,13 +447,13 @@ where
     Const<N>: Factorizable,
 {
     /// [`Integrator::integrate`] over an interval that starts with a jump of the inputs
-    /// (a coupled master's held load). Where no W-step is taken and the interval is stiff,
-    /// the first step is tried as one EXPRB43 step to `t_end` ([`super::exponential`]),
-    /// which takes the jump's stiff transient exactly where the problem is nearly linear;
-    /// RODAS4P resolves it in many short steps. It is taken where the error it leaves one step later, e^(hJ)·e, is
+    /// (a coupled master's held load). Where no W-step is taken, the interval is stiff and
+    /// the controller plans two steps or more to `t_end`, the first step is tried as one
+    /// EXPRB43 step to `t_end` ([`super::exponential`]), which takes the jump's stiff
+    /// transient exactly where the problem is nearly linear; RODAS4P resolves it in many
+    /// short steps. It is taken where the error it leaves one step later, e^(hJ)·e, is
     /// within [`JUMP_STEP_MAX_ERROR`] of the tolerance, it crosses no switch and it is
-    /// finite; otherwise RODAS4P starts from its linearization. It is tried only where the
-    /// controller plans two steps or more to `t_end`, and leaves the plan as it was.
+    /// finite; otherwise RODAS4P starts from its linearization. The plan is left as it was.
     pub fn integrate_after_jump<P: OdeProblem<N>>(
         &mut self,
         problem: &P,
