@@ -36,30 +36,57 @@ use super::{Linearization, Matrix, OdeProblem, Stats, Vector};
 pub const SERIES_NORM: f64 = 8.0;
 
 /// Terms of a series at most: at norm 8, 8^60/60! is below 1e-27.
+/// (Its stopping rule, below, ends it sooner: at norm 6, after about 35 terms.)
 const MAX_TERMS: usize = 60;
 
-/// φ0 … φ4 of `b` applied to `w`, and φ1(b/2) applied to `w`, from one sequence of powers
-/// b^j·w; `b`'s ∞-norm must be at most [`SERIES_NORM`].
-pub fn phi_actions<const N: usize>(b: &Matrix<N>, w: &Vector<N>) -> [Vector<N>; 6] {
+/// Which φ functions to apply: bit k for φ_k (k = 0 … 4), bit 5 for φ1 of the half matrix.
+pub type Wanted = u8;
+/// All six.
+#[cfg(test)]
+const ALL: Wanted = 0b11_1111;
+const PHI: [Wanted; 5] = [1, 1 << 1, 1 << 2, 1 << 3, 1 << 4];
+const PHI1_HALF: Wanted = 1 << 5;
+
+/// φ0 … φ4 of `b` applied to `w`, and φ1(b/2) applied to `w`, those `wanted` (the others
+/// left zero), from one sequence of powers b^j·w; `b`'s ∞-norm must be at most
+/// [`SERIES_NORM`].
+pub fn phi_actions<const N: usize>(b: &Matrix<N>, w: &Vector<N>, wanted: Wanted) -> [Vector<N>; 6] {
     let mut out = [Vector::<N>::zeros(); 6];
     let mut power = *w;
     // 1/(j + k)! for k = 0 … 4, and 2^-j/(j + 1)!, at j = 0.
-    let mut coefficients = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0];
-    let mut half = 1.0;
+    let mut coefficients = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0];
     let size = w.amax();
     for j in 0..MAX_TERMS {
-        for k in 0..5 {
-            out[k] += power * coefficients[k];
+        let mut largest = 0.0f64;
+        for k in 0..6 {
+            if wanted & (1 << k) != 0 {
+                out[k] += power * coefficients[k];
+                largest = largest.max(coefficients[k]);
+            }
         }
-        out[5] += power * half;
-        power = b * power;
+        power = times(b, &power);
         for k in 0..5 {
             coefficients[k] /= (j + k + 1) as f64;
         }
-        half *= 0.5 / (j + 2) as f64;
-        // The next term of φ0, the largest of the series, is below the last bit.
-        if power.amax() * coefficients[0] <= 1e-17 * size {
+        coefficients[5] *= 0.5 / (j + 2) as f64;
+        // The next term of every wanted series is below 1e-15 of the vector: in the error
+        // weights' units, where the tolerance is 1, far below anything the step resolves.
+        if power.amax() * largest <= 1e-15 * size {
             break;
+        }
+    }
+    out
+}
+
+/// b·x, written out so that it inlines into the series' loop (nalgebra's generic product
+/// is a call per term there: a third of the step's time).
+#[inline(always)]
+fn times<const N: usize>(b: &Matrix<N>, x: &Vector<N>) -> Vector<N> {
+    let mut out = Vector::<N>::zeros();
+    for j in 0..N {
+        let xj = x[j];
+        for i in 0..N {
+            out[i] += b[(i, j)] * xj;
         }
     }
     out
@@ -139,12 +166,17 @@ impl<const N: usize> PhiOf<N> {
         }
     }
 
-    fn apply(&self, w: &Vector<N>) -> [Vector<N>; 6] {
+    fn apply(&self, w: &Vector<N>, wanted: Wanted) -> [Vector<N>; 6] {
         match self {
-            PhiOf::Series(b) => phi_actions(b, w),
+            PhiOf::Series(b) => phi_actions(b, w, wanted),
             PhiOf::Matrices(p) => {
-                let [p0, p1, p2, p3, p4] = &p.phi;
-                [p0 * w, p1 * w, p2 * w, p3 * w, p4 * w, p.phi1_half * w]
+                let mut out = [Vector::<N>::zeros(); 6];
+                for (k, m) in p.phi.iter().chain([&p.phi1_half]).enumerate() {
+                    if wanted & (1 << k) != 0 {
+                        out[k] = m * w;
+                    }
+                }
+                out
             }
         }
     }
@@ -177,8 +209,8 @@ pub fn exprb43_step<const N: usize, P: OdeProblem<N>>(
         }
     }
     let functions = PhiOf::new(b)?;
-    let phi = |w: &Vector<N>| -> [Vector<N>; 6] {
-        let mut out = functions.apply(&w.component_div(scale));
+    let phi = |w: &Vector<N>, wanted: Wanted| -> [Vector<N>; 6] {
+        let mut out = functions.apply(&w.component_div(scale), wanted);
         for v in out.iter_mut() {
             *v = v.component_mul(scale);
         }
@@ -186,26 +218,26 @@ pub fn exprb43_step<const N: usize, P: OdeProblem<N>>(
     };
     let finite = |v: &Vector<N>| v.iter().all(|x| x.is_finite());
     let remainder = |tau: f64, u: &Vector<N>, f_u: Vector<N>| f_u - lin.f - lin.dfdy * (u - y) - lin.dfdt * tau;
-    let of_f = phi(&lin.f);
-    let ramp = if lin.dfdt.iter().all(|&x| x == 0.0) { Vector::zeros() } else { phi(&lin.dfdt)[2] };
+    let of_f = phi(&lin.f, PHI[1] | PHI1_HALF);
+    let ramp = if lin.dfdt.iter().all(|&x| x == 0.0) { Vector::zeros() } else { phi(&lin.dfdt, PHI[2])[2] };
     let u2 = y + of_f[5] * (0.5 * h) + ramp * (0.25 * h * h);
     if !finite(&u2) {
         return None;
     }
     stats.rhs_evaluations += 1;
     let d2 = remainder(0.5 * h, &u2, problem.rhs(t + 0.5 * h, &u2));
-    let of_d2 = phi(&d2);
     let base = y + of_f[1] * h + ramp * (h * h);
-    let u3 = base + of_d2[1] * h;
+    let u3 = base + phi(&d2, PHI[1])[1] * h;
     if !finite(&u3) {
         return None;
     }
     stats.rhs_evaluations += 1;
     let d3 = remainder(h, &u3, problem.rhs(t + h, &u3));
-    let of_d3 = phi(&d3);
-    let y_new = base + (of_d2[3] * 16.0 - of_d2[4] * 48.0 + of_d3[4] * 12.0 - of_d3[3] * 2.0) * h;
-    let error = (of_d3[4] * 12.0 - of_d2[4] * 48.0) * h;
-    let error_one_step_later = phi(&error)[0];
+    // y1 = base + h·(φ3·a + φ4·b) with a = 16·D2 − 2·D3, b = 12·D3 − 48·D2; e = h·φ4·b.
+    let (a, b) = (d2 * 16.0 - d3 * 2.0, d3 * 12.0 - d2 * 48.0);
+    let error = phi(&b, PHI[4])[4] * h;
+    let y_new = base + phi(&a, PHI[3])[3] * h + error;
+    let error_one_step_later = phi(&error, PHI[0])[0];
     (finite(&y_new) && finite(&error_one_step_later)).then_some(ExponentialStep {
         y: y_new,
         error,
@@ -243,7 +275,7 @@ mod tests {
         let zs = [-8.0, -2.5, -1.0, -1e-3, 0.0, 0.3, 8.0];
         let b = Matrix::<7>::from_diagonal(&Vector::<7>::from_column_slice(&zs));
         let w = Vector::<7>::from_column_slice(&[1.0, -2.0, 3e-6, 0.25, 0.5, 7.0, -1.0]);
-        let out = phi_actions(&b, &w);
+        let out = phi_actions(&b, &w, ALL);
         for (i, &z) in zs.iter().enumerate() {
             for k in 0..5 {
                 let exact = scalar_phi(k, z) * w[i];
@@ -278,7 +310,7 @@ mod tests {
         // A damped oscillator's block and a coupling, norm below SERIES_NORM.
         let b = Matrix::<3>::new(0.0, 1.2, 0.1, -1.5, -2.5, 0.3, 0.2, -0.4, -0.7);
         let w = Vector::<3>::new(0.3, -1.0, 2.0);
-        let series = phi_actions(&b, &w);
+        let series = phi_actions(&b, &w, ALL);
         let p = phi_functions(&b).unwrap();
         for k in 0..5 {
             let m = p.phi[k] * w;
@@ -294,7 +326,7 @@ mod tests {
         assert!(b.row_iter().map(|r| r.abs().sum()).fold(0.0, f64::max) <= SERIES_NORM);
         let e = b.exp();
         let x = Vector::<2>::new(1.0, -0.5);
-        let out = phi_actions(&b, &x);
+        let out = phi_actions(&b, &x, ALL);
         assert!((out[0] - e * x).norm() <= 1e-14 * (e * x).norm());
         let phi1 = b.try_inverse().unwrap() * (e - Matrix::<2>::identity());
         assert!((out[1] - phi1 * x).norm() <= 1e-14 * (phi1 * x).norm());
