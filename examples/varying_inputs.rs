@@ -24,7 +24,7 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for sigma in [0.0025, 2.5e-5] {
         for case in [Varying::Constant, Varying::Load, Varying::Speed] {
-            for comm in [1e-3, 1e-4, 1e-5] {
+            for comm in [1e-3, 3e-4, 1e-4, 3e-5, 1e-5] {
                 let wanted = |(s, c, h): &(String, String, String)| {
                     s.parse() == Ok(sigma) && *c == format!("{case:?}") && h.parse() == Ok(comm)
                 };
