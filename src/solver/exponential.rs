@@ -92,10 +92,21 @@ fn times<const N: usize>(b: &Matrix<N>, x: &Vector<N>) -> Vector<N> {
     out
 }
 
-/// The ∞-norm of h·J in the coordinates of the error weights `scale`:
-/// max_i Σ_j |h·J_ij|·scale_j/scale_i, the norm the series are judged by.
-pub fn scaled_norm<const N: usize>(dfdy: &Matrix<N>, h: f64, scale: &Vector<N>) -> f64 {
-    (0..N).map(|i| (0..N).map(|j| (h * dfdy[(i, j)] * scale[j] / scale[i]).abs()).sum::<f64>()).fold(0.0, f64::max)
+/// B = S⁻¹·hJ·S with S = diag(`scale`): h·J in the coordinates of the error weights, where
+/// φ(hJ)·w = S·φ(B)·S⁻¹·w.
+pub fn balanced<const N: usize>(dfdy: &Matrix<N>, h: f64, scale: &Vector<N>) -> Matrix<N> {
+    let mut b = dfdy * h;
+    for i in 0..N {
+        for j in 0..N {
+            b[(i, j)] *= scale[j] / scale[i];
+        }
+    }
+    b
+}
+
+/// The ∞-norm (the largest row sum of magnitudes), by which the series are judged.
+pub fn row_norm<const N: usize>(b: &Matrix<N>) -> f64 {
+    (0..N).map(|i| b.row(i).abs().sum()).fold(0.0, f64::max)
 }
 
 /// φ0(A) = e^A, φ1(A), …, φ4(A) as matrices, and φ1(A/2).
@@ -158,8 +169,7 @@ enum PhiOf<const N: usize> {
 
 impl<const N: usize> PhiOf<N> {
     fn new(b: Matrix<N>) -> Option<Self> {
-        let norm = (0..N).map(|i| b.row(i).abs().sum()).fold(0.0, f64::max);
-        if norm <= SERIES_NORM {
+        if row_norm(&b) <= SERIES_NORM {
             Some(PhiOf::Series(b))
         } else {
             phi_functions(&b).map(PhiOf::Matrices)
@@ -190,29 +200,27 @@ pub struct ExponentialStep<const N: usize> {
     pub error_one_step_later: Vector<N>,
 }
 
-/// One EXPRB43 step of size h from (t, y), linearized at (t, y) by `lin`, `scale` the
-/// error weights; `None` where a state or a matrix function is not finite.
+/// One EXPRB43 step of size h from (t, y), linearized at (t, y) by `lin`, with `b` =
+/// [`balanced`]`(J, h, scale)` and `scale` the error weights; `None` where a state or a
+/// matrix function is not finite.
+#[allow(clippy::too_many_arguments)]
 pub fn exprb43_step<const N: usize, P: OdeProblem<N>>(
     problem: &P,
     t: f64,
     y: &Vector<N>,
     h: f64,
     lin: &Linearization<N>,
+    b: Matrix<N>,
     scale: &Vector<N>,
     stats: &mut Stats,
 ) -> Option<ExponentialStep<N>> {
-    // B = S⁻¹·hJ·S, and φ(hJ)·w = S·φ(B)·S⁻¹·w.
-    let mut b = lin.dfdy * h;
-    for i in 0..N {
-        for j in 0..N {
-            b[(i, j)] *= scale[j] / scale[i];
-        }
-    }
     let functions = PhiOf::new(b)?;
     let phi = |w: &Vector<N>, wanted: Wanted| -> [Vector<N>; 6] {
         let mut out = functions.apply(&w.component_div(scale), wanted);
-        for v in out.iter_mut() {
-            *v = v.component_mul(scale);
+        for (k, v) in out.iter_mut().enumerate() {
+            if wanted & (1 << k) != 0 {
+                *v = v.component_mul(scale);
+            }
         }
         out
     };
@@ -279,7 +287,7 @@ mod tests {
         for (i, &z) in zs.iter().enumerate() {
             for k in 0..5 {
                 let exact = scalar_phi(k, z) * w[i];
-                // The series stops where its terms fall below 1e-17 of the vector's largest
+                // The series stops where its terms fall below 1e-15 of the vector's largest
                 // component; at z = -8 it cancels 416-fold: within 1e-11 of the vector.
                 let bound = 4e-15 * exact.abs() + 1e-11 * w.amax();
                 assert!((out[k][i] - exact).abs() <= bound, "phi_{k}({z}): {} against {exact}", out[k][i]);
@@ -358,7 +366,17 @@ mod tests {
         // times the step).
         for h in [h, 10.0 * h, 1000.0 * h] {
             let mut stats = Stats::default();
-            let step = exprb43_step(&p, 0.0, &y0, h, &lin, &Vector::from_element(1.0), &mut stats).unwrap();
+            let step = exprb43_step(
+                &p,
+                0.0,
+                &y0,
+                h,
+                &lin,
+                balanced(&lin.dfdy, h, &Vector::from_element(1.0)),
+                &Vector::from_element(1.0),
+                &mut stats,
+            )
+            .unwrap();
             let e = (j * h).exp();
             let phi1 = (j * h).try_inverse().unwrap() * (e - Matrix::<3>::identity());
             let exact = e * y0 + phi1 * p.c * h;
@@ -385,7 +403,9 @@ mod tests {
         let one_step = |h: f64| {
             let y0 = Vector::<1>::new(1.0);
             let lin = Riccati.linearize(0.0, &y0);
-            let step = exprb43_step(&Riccati, 0.0, &y0, h, &lin, &y0, &mut Stats::default()).unwrap();
+            let step =
+                exprb43_step(&Riccati, 0.0, &y0, h, &lin, balanced(&lin.dfdy, h, &y0), &y0, &mut Stats::default())
+                    .unwrap();
             // One step later under y' = J·y, J = -2: the error shrinks by e^(-2h).
             assert!((step.error_one_step_later[0] - (-2.0 * h).exp() * step.error[0]).abs() <= 1e-15);
             ((step.y[0] - 1.0 / (1.0 + h)).abs(), step.error[0].abs())

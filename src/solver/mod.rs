@@ -11,9 +11,7 @@ mod rosenbrock;
 mod span;
 
 pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
-pub use exponential::{
-    exprb43_step, phi_actions, phi_functions, scaled_norm, ExponentialStep, Phi, Wanted, SERIES_NORM,
-};
+pub use exponential::{exprb43_step, ExponentialStep};
 pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rosenbrock;

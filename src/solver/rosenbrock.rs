@@ -30,7 +30,7 @@
 
 use nalgebra::Const;
 
-use super::exponential::{exprb43_step, scaled_norm};
+use super::exponential::{balanced, exprb43_step, row_norm};
 use super::{
     Factorizable, Integrator, Linearization, Matrix, OdeProblem, RestoreError, ShiftedJacobian, Sink, SolverError,
     Source, Stats, SwitchLanding, Vector, MAX_STEPS_PER_CALL, MIN_STEP,
@@ -467,24 +467,31 @@ where
 
     /// The state at `t_end` after the EXPRB43 step of [`Rosenbrock::integrate_after_jump`],
     /// if it is taken; one tried and not taken counts as rejected.
+    #[allow(clippy::too_many_arguments)]
     fn jump_step<P: OdeProblem<N>>(
         &self,
         problem: &P,
         t: f64,
         y: &Vector<N>,
         t_end: f64,
+        planned: f64,
         lin: &Linearization<N>,
         stats: &mut Stats,
     ) -> Option<Vector<N>> {
-        // Tried where the interval is stiff, longer than the fastest decay time 1/|J_ii|
-        // (there the jump's transient costs RODAS4P many steps; elsewhere one step of its
-        // own is cheaper), and not so long that the linearization cannot hold across it.
+        // Tried where the controller plans two steps or more to t_end (one RODAS4P step is
+        // cheaper), where the interval is stiff, longer than the fastest decay time 1/|J_ii|
+        // (there the jump's transient costs RODAS4P many steps), and not so long that the
+        // linearization cannot hold across it.
         let h = t_end - t;
         let fastest = (0..N).map(|i| lin.dfdy[(i, i)].abs()).fold(0.0, f64::max);
-        if h * fastest < 1.0 || scaled_norm(&lin.dfdy, h, &self.atol) > JUMP_STEP_MAX_NORM {
+        if 2.0 * planned > h || h * fastest < 1.0 {
             return None;
         }
-        let taken = exprb43_step(problem, t, y, h, lin, &self.atol, stats).filter(|s| {
+        let b = balanced(&lin.dfdy, h, &self.atol);
+        if row_norm(&b) > JUMP_STEP_MAX_NORM {
+            return None;
+        }
+        let taken = exprb43_step(problem, t, y, h, lin, b, &self.atol, stats).filter(|s| {
             self.error_norm(y, &s.y, &s.error_one_step_later) <= JUMP_STEP_MAX_ERROR
                 && problem.first_switch(t, y, t_end, &s.y).is_none()
         });
@@ -586,10 +593,9 @@ where
                 problem.linearize(*t, y)
             });
             self.kept = Some(KeptLinearization { dfdy: lin.dfdy, dfdt: lin.dfdt });
-            // Here no W-step was taken, and the controller plans two steps or more to t_end
-            // (where a W-step is taken, or one RODAS4P step will do, that is cheaper).
-            if std::mem::take(&mut jump_pending) && 2.0 * planned <= remaining {
-                if let Some(y_new) = self.jump_step(problem, *t, y, t_end, lin, stats) {
+            // Here no W-step was taken (where one is, it is the cheaper step).
+            if std::mem::take(&mut jump_pending) {
+                if let Some(y_new) = self.jump_step(problem, *t, y, t_end, planned, lin, stats) {
                     (*t, *y) = (t_end, y_new);
                     stats.accepted_steps += 1;
                     problem.step_accepted(*t, y);
