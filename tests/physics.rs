@@ -291,7 +291,7 @@ fn bdf_starts_again_when_an_input_jumps_and_follows_the_jump() {
         for _ in 0..50 {
             sim.advance(1e-3).unwrap();
         }
-        let order = |sim: &Simulation| match &sim.snapshot().solver {
+        let order = |sim: &Simulation| match sim.snapshot().stepper.solver() {
             Solver::Bdf(b) => b.order(),
             _ => usize::MAX,
         };

@@ -5,8 +5,7 @@
 use std::any::Any;
 
 use crate::bearing::{BearingParams, InputRamp, Inputs};
-use crate::simulation::{Ahead, Snapshot, Solver, SolverSettings};
-use crate::solver::{Rosenbrock, Stats, StepSpan};
+use crate::simulation::{Snapshot, SolverSettings, Stepper};
 
 use super::core::{Phase, Snapshot as SavedSnapshot};
 use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
@@ -138,25 +137,7 @@ impl FmuState {
             e.f64(s.inputs.t0);
             e.inputs(&s.inputs.value);
             e.inputs(&s.inputs.rate);
-            s.solver.save(e);
-            for v in
-                [s.stats.accepted_steps, s.stats.rejected_steps, s.stats.rhs_evaluations, s.stats.jacobian_evaluations]
-            {
-                e.u64(v);
-            }
-            e.flag(s.ahead.is_some());
-            if let Some(a) = &s.ahead {
-                let span = &a.span;
-                e.f64(span.t0);
-                e.state(&span.y0);
-                e.state(&span.f0);
-                e.f64(span.t1);
-                e.state(&span.y1);
-                e.state(&span.f1);
-                a.solver.save(e);
-            }
-            e.f64(s.span_limit);
-            e.flag(s.inputs_changed);
+            s.stepper.save(e);
         }
     }
 
@@ -183,36 +164,8 @@ impl FmuState {
                 let time = d.f64()?;
                 let state = d.state()?;
                 let inputs = InputRamp { t0: d.f64()?, value: d.inputs()?, rate: d.inputs()? };
-                let solver = Solver::restore(d)?;
-                let stats = Stats {
-                    accepted_steps: d.u64()?,
-                    rejected_steps: d.u64()?,
-                    rhs_evaluations: d.u64()?,
-                    jacobian_evaluations: d.u64()?,
-                };
-                let ahead = match d.flag()? {
-                    false => None,
-                    true => {
-                        let span = StepSpan {
-                            t0: d.f64()?,
-                            y0: d.state()?,
-                            f0: d.state()?,
-                            t1: d.f64()?,
-                            y1: d.state()?,
-                            f1: d.state()?,
-                        };
-                        if !(span.t0 < span.t1 && span.holds(time)) {
-                            return Err("the serialized step taken ahead does not hold the serialized time");
-                        }
-                        Some(Ahead { span, solver: Rosenbrock::restore(d)? })
-                    }
-                };
-                let span_limit = d.f64()?;
-                if span_limit.is_nan() || span_limit <= 0.0 {
-                    return Err("the serialized longest step ahead is not positive");
-                }
-                let inputs_changed = d.flag()?;
-                Some(Snapshot { time, state, inputs, solver, stats, ahead, span_limit, inputs_changed })
+                let stepper = Stepper::restore(d, time)?;
+                Some(Snapshot { time, state, inputs, stepper })
             }
         };
         Ok(Self { phase, config, inputs, rates, last_successful_time, simulation })

@@ -9,7 +9,8 @@ use nalgebra::Vector3;
 use crate::bearing::contact::Angles;
 use crate::bearing::dynamics::{displacement, shaft_angle, state, velocity, N_STATES};
 use crate::bearing::{Bearing, BearingError, BearingParams, Evaluation, InputRamp, Inputs, SpallProfile, State};
-use crate::solver::{Bdf, Integrator, OdeProblem, Rk4, Rosenbrock, SolverError, Stats, StepSpan};
+use crate::solver::{Jump, SolverError, Stats};
+pub use crate::solver::{SolverSettings, DEFAULT_TOLERANCE};
 
 mod problem;
 
@@ -17,9 +18,8 @@ pub use problem::{BearingProblem, ProblemCache};
 
 /// The integrators, on the bearing's state.
 pub type Solver = crate::solver::Solver<N_STATES>;
-
-/// Default relative tolerance of the adaptive integrator.
-pub const DEFAULT_TOLERANCE: f64 = 1e-7;
+/// The integrator with what it carries between communication points.
+pub type Stepper = crate::solver::Stepper<N_STATES>;
 
 /// Component scales for the absolute tolerance: 1 µm for q, 1 rad for θ_s, and for q'
 /// 1 µm times min(1/σ, 2π·1 kHz).
@@ -33,37 +33,6 @@ pub fn nominal_state(params: &BearingParams) -> State {
     let omega = 2.0 * std::f64::consts::PI * 1000.0;
     let v = q * if params.sigma > 0.0 { (1.0 / params.sigma).min(omega) } else { omega };
     State::from_column_slice(&[q, q, q, v, v, v, 1.0])
-}
-
-/// Which integrator, with its settings.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum SolverSettings {
-    /// RODAS4P, adaptive, relative tolerance and largest step (s).
-    Adaptive { tolerance: f64, max_step: f64 },
-    /// Classical RK4 at a fixed largest step (s).
-    FixedRk4 { step: f64 },
-    /// Variable-order BDF (NDF), adaptive, relative tolerance and largest step (s).
-    Bdf { tolerance: f64, max_step: f64 },
-}
-
-impl Default for SolverSettings {
-    fn default() -> Self {
-        SolverSettings::Adaptive { tolerance: DEFAULT_TOLERANCE, max_step: f64::INFINITY }
-    }
-}
-
-impl SolverSettings {
-    pub fn build(self, params: &BearingParams) -> Solver {
-        match self {
-            SolverSettings::Adaptive { tolerance, max_step } => {
-                Solver::Rosenbrock(Rosenbrock::new(tolerance, nominal_state(params)).with_max_step(max_step))
-            }
-            SolverSettings::FixedRk4 { step } => Solver::Rk4(Rk4 { step }),
-            SolverSettings::Bdf { tolerance, max_step } => {
-                Solver::Bdf(Bdf::new(tolerance, nominal_state(params)).with_max_step(max_step))
-            }
-        }
-    }
 }
 
 /// Why a simulation could not start or go on.
@@ -126,27 +95,8 @@ pub struct Snapshot {
     pub time: f64,
     pub state: State,
     pub inputs: InputRamp,
-    pub solver: Solver,
-    pub stats: Stats,
-    /// The step taken past `time` with the inputs of now, if any (see [`Ahead`]).
-    pub ahead: Option<Ahead>,
-    /// The longest step to take ahead (s), set by how well the last ones interpolated.
-    pub span_limit: f64,
-    /// Whether the inputs changed at `time`: where they change at every communication
-    /// point (a coupled rotor's forces), a step taken ahead would be dropped at the next.
-    pub inputs_changed: bool,
-}
-
-/// A step the integrator took past the current time, with the current inputs, because the
-/// master's communication step is shorter than the step the error control allows: the
-/// communication points inside it are read from its interpolant ([`StepSpan`]) instead of
-/// being stepped to one by one. `solver` is the integrator as the step left it; the
-/// snapshot's own integrator is as it was at the step's start, for when the inputs
-/// change before the step's end and the step is dropped.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Ahead {
-    pub span: StepSpan<N_STATES>,
-    pub solver: Rosenbrock<N_STATES>,
+    /// The integrator, its work and what it carries to the next communication point.
+    pub stepper: Stepper,
 }
 
 /// A bearing being simulated.
@@ -207,11 +157,7 @@ impl Simulation {
             time: t0,
             state: state(q0, Vector3::zeros(), theta0),
             inputs: ramp,
-            solver: settings.build(bearing.params()),
-            stats: Stats::default(),
-            ahead: None,
-            span_limit: f64::INFINITY,
-            inputs_changed: false,
+            stepper: Stepper::new(settings.build(nominal_state(bearing.params()))),
         };
         Ok(Self { bearing, now, cache: ProblemCache::default(), derived: Derived::default() })
     }
@@ -240,7 +186,7 @@ impl Simulation {
     }
 
     pub fn stats(&self) -> Stats {
-        self.now.stats
+        self.now.stepper.stats()
     }
 
     /// The inputs now, and how fast they change.
@@ -257,12 +203,8 @@ impl Simulation {
 
     /// Sets the inputs at the current time and their rates over the coming steps.
     pub fn set_inputs(&mut self, value: Inputs, rate: Inputs) {
-        self.now.inputs_changed = self.inputs_would_change(&value, &rate);
-        if self.now.inputs_changed {
-            self.now.solver.inputs_jumped();
-            // Taken with the inputs of before.
-            self.now.ahead = None;
-        }
+        let then = if rate == Inputs::default() { Jump::ThenHeld } else { Jump::ThenMoving };
+        self.now.stepper.set_jump(self.inputs_would_change(&value, &rate).then_some(then));
         self.now.inputs = InputRamp { t0: self.now.time, value, rate };
     }
 
@@ -298,42 +240,31 @@ impl Simulation {
         let ramp = self.now.inputs;
         let inputs_after = InputRamp { t0: t_end, value: ramp.at(t_end), rate: ramp.rate };
         // Inside the step taken ahead: its interpolant, and nothing to copy.
-        if let Some(a) = self.now.ahead.as_ref().filter(|a| observer.is_none() && t_end < a.span.t1) {
-            if t_end > self.now.time {
-                let y = a.span.at(t_end);
-                if !y.iter().all(|x| x.is_finite()) {
-                    return Err(SimulationError::NonFiniteOutputs { t: t_end });
-                }
-                self.now.time = t_end;
-                self.now.state = y;
-                self.now.inputs = inputs_after;
-                self.now.inputs_changed = false;
-                return Ok(());
+        if let Some(y) = self.now.stepper.read_ahead(t_end).filter(|_| observer.is_none() && t_end > self.now.time) {
+            if !y.iter().all(|x| x.is_finite()) {
+                return Err(SimulationError::NonFiniteOutputs { t: t_end });
             }
+            self.now.time = t_end;
+            self.now.state = y;
+            self.now.inputs = inputs_after;
+            return Ok(());
         }
-        let mut t = self.now.time;
-        let mut y = self.now.state;
-        let mut solver = self.now.solver.clone();
-        let mut stats = self.now.stats;
-        let mut ahead = self.now.ahead.clone();
-        let mut span_limit = self.now.span_limit;
-        match &mut solver {
-            _ if self.bearing.has_spall() => {
-                self.integrate_past_spalls(&mut solver, &mut t, &mut y, t_end, &mut stats, observer)?
-            }
-            Solver::Rosenbrock(r) if observer.is_none() => {
-                self.advance_ahead(r, &mut t, &mut y, t_end, &mut stats, &mut ahead, &mut span_limit)?
-            }
-            _ => {
-                let problem = BearingProblem::new(&self.bearing, ramp, &self.cache).observed_by(observer);
-                solver.integrate(&problem, &mut t, &mut y, t_end, &mut stats)?
+        let (mut t, mut y) = (self.now.time, self.now.state);
+        let mut stepper = self.now.stepper.clone();
+        if self.bearing.has_spall() {
+            self.integrate_past_spalls(&mut stepper, &mut t, &mut y, t_end, observer)?
+        } else {
+            let problem = BearingProblem::new(&self.bearing, ramp, &self.cache).observed_by(observer);
+            match observer {
+                None => stepper.advance_to(&problem, &mut t, &mut y, t_end)?,
+                Some(_) => stepper.advance_to_stop(&problem, &mut t, &mut y, t_end, false)?,
             }
         }
         // Every output is finite when the state, the ball forces and the acceleration
         // are: one contact evaluation, kept for the outputs and for the next step's first
         // stage. Inside a step taken ahead, whose ends were checked when it was taken,
         // the state's being finite: it lies on a cubic between two finite states.
-        let inside = ahead.as_ref().is_some_and(|a| a.span.holds(t_end));
+        let inside = stepper.ahead_holds(t_end);
         let u = inputs_after.value;
         let finite = y.iter().all(|x| x.is_finite()) && (inside || self.evaluation_at(&y, &u).finite());
         if !finite {
@@ -341,102 +272,9 @@ impl Simulation {
         }
         self.now.time = t_end;
         self.now.state = y;
-        self.now.solver = solver;
-        self.now.stats = stats;
-        self.now.ahead = ahead;
-        self.now.span_limit = span_limit;
+        self.now.stepper = stepper;
         self.now.inputs = inputs_after;
-        self.now.inputs_changed = false;
         Ok(())
-    }
-
-    /// Advances to `t_end` with RODAS4P, through a step taken ahead ([`Ahead`]) wherever
-    /// the communication step is at most [`LOOK_AHEAD_FRACTION`] of the step the
-    /// controller proposes and the inputs did not change at this communication point: the
-    /// state at `t_end` is then the step's interpolant, and the step is kept for the
-    /// communication points to come. The step also ends where a ball comes into or out
-    /// of contact, so no interpolant spans a kink. A step whose interpolant errs by more
-    /// than the tolerance at its midpoint, where a cubic Hermite interpolant errs most
-    /// ([`StepSpan::midpoint_defect`]), is not used, and `span_limit` shortens the next
-    /// ones; a step ahead that fails, or whose end is not finite, is dropped. Where no
-    /// step is taken ahead, `t_end` is stepped to as usual.
-    #[allow(clippy::too_many_arguments)]
-    fn advance_ahead(
-        &self,
-        solver: &mut Rosenbrock<N_STATES>,
-        t: &mut f64,
-        y: &mut State,
-        t_end: f64,
-        stats: &mut Stats,
-        ahead: &mut Option<Ahead>,
-        span_limit: &mut f64,
-    ) -> Result<(), SolverError> {
-        let problem = BearingProblem::new(&self.bearing, self.now.inputs, &self.cache);
-        // f at the end of the step just passed: the start of the next.
-        let mut f_start = None;
-        let communication_step = t_end - *t;
-        loop {
-            if let Some(a) = ahead.take() {
-                if t_end < a.span.t1 {
-                    *y = a.span.at(t_end);
-                    *t = t_end;
-                    *ahead = Some(a);
-                    return Ok(());
-                }
-                (*t, *y, f_start) = (a.span.t1, a.span.y1, Some(a.span.f1));
-                *solver = a.solver;
-                if *t == t_end {
-                    return Ok(());
-                }
-            }
-            // A step ahead costs more than a step (two more evaluations, for its end and its
-            // midpoint; the end's shares its contact sweep with the next step's
-            // linearization): it pays where it holds more than one communication point, and not
-            // where the inputs change at every point (a coupled rotor's forces) and each
-            // step ahead would be dropped at the next.
-            // Held inputs that jumped here, after the first step (a coupled master's load):
-            // the first step may take the jump's transient in one exponential step.
-            if self.now.inputs_changed && self.now.inputs.rate == Inputs::default() && solver.proposed_step() > 0.0 {
-                return solver.integrate_after_jump(&problem, t, y, t_end, stats);
-            }
-            if self.now.inputs_changed || communication_step > LOOK_AHEAD_FRACTION * solver.proposed_step() {
-                return solver.integrate(&problem, t, y, t_end, stats);
-            }
-            if t_end - *t >= *span_limit {
-                // The limit was set where the solution was hard to interpolate; it eases
-                // off while it keeps steps from being taken ahead.
-                *span_limit *= SPAN_LIMIT_EASING;
-                return solver.integrate(&problem, t, y, t_end, stats);
-            }
-            let f0 = f_start.take().unwrap_or_else(|| {
-                stats.rhs_evaluations += 1;
-                problem.rhs(*t, y)
-            });
-            let (mut after, mut t1, mut y1) = (solver.clone(), *t, *y);
-            let end = after.step(&problem, &mut t1, &mut y1, *t + *span_limit, stats).ok().and_then(|()| {
-                stats.rhs_evaluations += 1;
-                let u = problem.inputs.at(t1);
-                let e = problem.evaluation_to_linearize(&y1, &u);
-                e.finite().then(|| e.state_derivative(&y1, &u))
-            });
-            let Some(f1) = end else {
-                return solver.integrate(&problem, t, y, t_end, stats);
-            };
-            let span = StepSpan { t0: *t, y0: *y, f0, t1, y1, f1 };
-            let mid = span.midpoint();
-            stats.rhs_evaluations += 1;
-            let defect = span.midpoint_defect(&problem.rhs(mid, &span.at(mid)));
-            let ratio = after.error_norm(&span.y0, &span.y1, &defect) / INTERPOLATION_TOLERANCE;
-            let h = t1 - *t;
-            let factor = (SAFETY / ratio.max(1e-10).sqrt().sqrt()).clamp(0.2, 2.0);
-            if ratio > 1.0 {
-                *span_limit = h * factor.min(SAFETY);
-                return solver.integrate(&problem, t, y, t_end, stats);
-            }
-            // A step the limit did not cut short says nothing against the limit.
-            *span_limit = if h < 0.99 * *span_limit { span_limit.max(h * factor) } else { h * factor };
-            *ahead = Some(Ahead { span, solver: after });
-        }
     }
 
     /// Integrates to `t_end` one stretch at a time, each ending where a ball reaches an edge
@@ -446,11 +284,10 @@ impl Simulation {
     /// end, where θ_s is on the edge itself, sees the stretch's own side.
     fn integrate_past_spalls(
         &self,
-        solver: &mut Solver,
+        stepper: &mut Stepper,
         t: &mut f64,
         y: &mut State,
         t_end: f64,
-        stats: &mut Stats,
         observer: Option<&dyn Fn(f64, &State)>,
     ) -> Result<(), SolverError> {
         let ramp = self.now.inputs;
@@ -463,12 +300,10 @@ impl Simulation {
             let window = self.bearing.angles(theta + omega * half + 0.5 * alpha * half * half);
             let problem =
                 BearingProblem::new(&self.bearing, ramp, &self.cache).with_spall_window(window).observed_by(observer);
-            solver.integrate(&problem, t, y, end, stats)?;
+            // f jumps at a rectangular spall's edge: a multistep method must not
+            // extrapolate across it.
+            stepper.advance_to_stop(&problem, t, y, end, jumps && end < t_end)?;
             *t = end;
-            if jumps && end < t_end {
-                // f jumps here: a multistep method must not extrapolate across it.
-                solver.inputs_jumped();
-            }
         }
         // What the stretches cached holds for their windows, not for the outputs.
         self.cache.forget_spall_window();
@@ -503,17 +338,6 @@ impl Simulation {
         self.outputs_for(&self.now.inputs.at(self.now.time))
     }
 }
-
-/// How far off at its midpoint, in the error control's norm, the interpolant of a step
-/// taken ahead may be (1: the tolerance; docs/tuning.md).
-const INTERPOLATION_TOLERANCE: f64 = 1.0;
-/// Steps are taken ahead for communication steps up to this fraction of the step the
-/// controller proposes (docs/tuning.md).
-const LOOK_AHEAD_FRACTION: f64 = 0.75;
-/// How fast the limit on steps taken ahead eases off, per communication step it blocks.
-const SPAN_LIMIT_EASING: f64 = 2.0;
-/// The step-size controller's safety factor, for the limit on steps taken ahead.
-const SAFETY: f64 = 0.9;
 
 /// The shortest stretch of time [`Simulation::integrate_past_spalls`] integrates (s): an
 /// edge closer than that to where a stretch starts is the start itself.
@@ -597,7 +421,7 @@ mod tests {
                 sim.set_inputs(load(i), Inputs::default());
                 sim.advance_to(i as f64 * 1e-5).unwrap();
             }
-            (sim.stats().accepted_steps - before, sim.snapshot().ahead.is_some())
+            (sim.stats().accepted_steps - before, sim.snapshot().stepper.ahead().is_some())
         };
         run(1, &|_| held);
         let (steps_held, _) = run(1001, &|_| held);

@@ -184,6 +184,19 @@ impl OdeProblem<N_STATES> for BearingProblem<'_> {
         self.evaluation(y, &u).state_derivative(y, &u)
     }
 
+    /// The evaluation shares its contact sweep with the step's linearization (see
+    /// [`BearingProblem::evaluation_to_linearize`]); f is NaN where a ball force, the
+    /// tangent stiffness or the acceleration is not finite.
+    fn rhs_at_step_start(&self, t: f64, y: &State) -> State {
+        let u = self.inputs.at(t);
+        let e = self.evaluation_to_linearize(y, &u);
+        if e.finite() {
+            e.state_derivative(y, &u)
+        } else {
+            State::repeat(f64::NAN)
+        }
+    }
+
     fn linearize(&self, t: f64, y: &State) -> Linearization<N_STATES> {
         let angles = self.angles(shaft_angle(y));
         let l = self.bearing.linearize_from(t, y, &self.inputs, &angles, &self.contact_jacobian(y, &angles));

@@ -9,6 +9,7 @@ mod linear;
 mod rk4;
 mod rosenbrock;
 mod span;
+mod stepper;
 
 pub use bdf::{Bdf, MAX_ORDER as BDF_MAX_ORDER};
 pub use exponential::{exprb43_step, ExponentialStep};
@@ -16,6 +17,7 @@ pub use linear::{JacobianShape, ShiftedJacobian};
 pub use rk4::Rk4;
 pub use rosenbrock::Rosenbrock;
 pub use span::StepSpan;
+pub use stepper::{Ahead, Jump, Stepper};
 
 use std::fmt;
 
@@ -47,6 +49,12 @@ pub trait OdeProblem<const N: usize> {
     fn rhs(&self, t: f64, y: &Vector<N>) -> Vector<N>;
     /// f, ∂f/∂y and ∂f/∂t at (t, y).
     fn linearize(&self, t: f64, y: &Vector<N>) -> Linearization<N>;
+    /// f(t, y) where the next step is to start: a problem may prepare that step's
+    /// linearization as it evaluates, and report f as not finite where what the step
+    /// needs is not. The default is [`OdeProblem::rhs`].
+    fn rhs_at_step_start(&self, t: f64, y: &Vector<N>) -> Vector<N> {
+        self.rhs(t, y)
+    }
     /// What ∂f/∂y always looks like, so that linear solves can use it.
     fn jacobian_shape(&self) -> JacobianShape {
         JacobianShape::General
@@ -170,6 +178,41 @@ fn read_flag(from: &mut dyn Source) -> Result<bool, RestoreError> {
         0 => Ok(false),
         1 => Ok(true),
         _ => Err("a flag of the saved integrator is neither 0 nor 1"),
+    }
+}
+
+/// Which integrator, with its settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolverSettings {
+    /// RODAS4P, adaptive, relative tolerance and largest step (s).
+    Adaptive { tolerance: f64, max_step: f64 },
+    /// Classical RK4 at a fixed largest step (s).
+    FixedRk4 { step: f64 },
+    /// Variable-order BDF (NDF), adaptive, relative tolerance and largest step (s).
+    Bdf { tolerance: f64, max_step: f64 },
+}
+
+/// Default relative tolerance of the adaptive integrators.
+pub const DEFAULT_TOLERANCE: f64 = 1e-7;
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings::Adaptive { tolerance: DEFAULT_TOLERANCE, max_step: f64::INFINITY }
+    }
+}
+
+impl SolverSettings {
+    /// The integrator, with absolute tolerances `nominal` × the relative tolerance.
+    pub fn build<const N: usize>(self, nominal: Vector<N>) -> Solver<N> {
+        match self {
+            SolverSettings::Adaptive { tolerance, max_step } => {
+                Solver::Rosenbrock(Rosenbrock::new(tolerance, nominal).with_max_step(max_step))
+            }
+            SolverSettings::FixedRk4 { step } => Solver::Rk4(Rk4 { step }),
+            SolverSettings::Bdf { tolerance, max_step } => {
+                Solver::Bdf(Bdf::new(tolerance, nominal).with_max_step(max_step))
+            }
+        }
     }
 }
 
