@@ -211,15 +211,21 @@ pub struct Bearing {
     has_spall: bool,
 }
 
-/// `self.method::<INNER, OUTER>(args)` with INNER, OUTER saying whether the inner and
-/// outer races are wavy: one loop per combination, so that no loop tests for them.
+/// `self.method::<INNER, OUTER, SPALL>(args)` with INNER, OUTER saying whether the inner
+/// and outer races are wavy and SPALL whether either race has a spall: one loop per
+/// combination, so that no loop tests for them (the spall's tests cost a bearing without
+/// one 10 % of its instructions).
 macro_rules! with_waviness {
     ($self:ident . $method:ident ( $($arg:expr),* )) => {
-        match ($self.params.p_irw != 0.0, $self.params.p_orw != 0.0) {
-            (false, false) => $self.$method::<false, false>($($arg),*),
-            (true, false) => $self.$method::<true, false>($($arg),*),
-            (false, true) => $self.$method::<false, true>($($arg),*),
-            (true, true) => $self.$method::<true, true>($($arg),*),
+        match ($self.params.p_irw != 0.0, $self.params.p_orw != 0.0, $self.has_spall) {
+            (false, false, false) => $self.$method::<false, false, false>($($arg),*),
+            (true, false, false) => $self.$method::<true, false, false>($($arg),*),
+            (false, true, false) => $self.$method::<false, true, false>($($arg),*),
+            (true, true, false) => $self.$method::<true, true, false>($($arg),*),
+            (false, false, true) => $self.$method::<false, false, true>($($arg),*),
+            (true, false, true) => $self.$method::<true, false, true>($($arg),*),
+            (false, true, true) => $self.$method::<false, true, true>($($arg),*),
+            (true, true, true) => $self.$method::<true, true, true>($($arg),*),
         }
     };
 }
@@ -377,14 +383,14 @@ impl Bearing {
     }
 
     #[inline(always)]
-    fn contact_functions_with<const INNER: bool, const OUTER: bool>(
+    fn contact_functions_with<const INNER: bool, const OUTER: bool, const SPALL: bool>(
         &self,
         q: &Vector3<f64>,
         angles: &Angles,
         out: &mut [f64],
     ) {
         for (slots, o) in out.chunks_exact_mut(2).zip(&self.pairs) {
-            slots.copy_from_slice(&self.approach::<INNER, OUTER>(o, angles, q).excess.to_array());
+            slots.copy_from_slice(&self.approach::<INNER, OUTER, SPALL>(o, angles, q).excess.to_array());
         }
     }
 
@@ -451,7 +457,12 @@ impl Bearing {
     /// The geometry of ball j of both rows up to the contact test: azimuth, clearance
     /// and waviness, and A_ij² − A² (eq. 4–9, 12).
     #[inline(always)]
-    fn approach<const INNER: bool, const OUTER: bool>(&self, o: &BallPair, ph: &Angles, q: &Vector3<f64>) -> Approach {
+    fn approach<const INNER: bool, const OUTER: bool, const SPALL: bool>(
+        &self,
+        o: &BallPair,
+        ph: &Angles,
+        q: &Vector3<f64>,
+    ) -> Approach {
         let p = &self.params;
         let a = self.centre_distance;
         let sin_psi = ph.sin_c * o.cos_phi + ph.cos_c * o.sin_phi;
@@ -466,7 +477,7 @@ impl Bearing {
         }
         // A spall is a local extra clearance, eq. 8 with d(u) (docs/model.md §3, Spalls).
         let mut spall_rate = f64x2::ZERO;
-        if self.has_spall {
+        if SPALL {
             let (depth, rate) = self.spall_terms(o, ph);
             reduction += depth;
             spall_rate = rate;
@@ -497,7 +508,7 @@ impl Bearing {
     /// loop, are packed two-lane instructions; a pair with no loaded ball costs only its
     /// contact test.
     #[inline(always)]
-    fn sweep_with<const INNER: bool, const OUTER: bool>(
+    fn sweep_with<const INNER: bool, const OUTER: bool, const SPALL: bool>(
         &self,
         q: &Vector3<f64>,
         ph: &Angles,
@@ -505,7 +516,7 @@ impl Bearing {
     ) {
         let p = &self.params;
         for (j, o) in self.pairs.iter().enumerate() {
-            let b = self.approach::<INNER, OUTER>(o, ph, q);
+            let b = self.approach::<INNER, OUTER, SPALL>(o, ph, q);
             let loaded = b.excess.cmp_gt(f64x2::ZERO);
             if loaded.none() {
                 continue;
@@ -526,7 +537,7 @@ impl Bearing {
                 let cos_w = ph.cos_po * o.cos_outer - ph.sin_po * o.sin_outer;
                 reduction_rate += p.p_orw * p.n_orw as f64 * self.cage_ratio * cos_w;
             }
-            if self.has_spall {
+            if SPALL {
                 reduction_rate += b.spall_rate;
             }
             visit.visit(&BallState {
