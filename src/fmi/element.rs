@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 
+use crate::bearing::contact::Angles;
 use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces, Equilibrium};
 
 use super::core::{
@@ -52,6 +53,17 @@ struct Model {
     bearing: Bearing,
     evaluated: Option<(Key, Evaluated)>,
     equilibrium: Option<Equilibrium>,
+    /// The ball angles at the last θ_s asked about: θ_s changes only at a step, the
+    /// journal's position and velocity at every exchange and every column of a Jacobian.
+    angles: Option<(u64, Angles)>,
+}
+
+/// `bearing.angles(theta)`, from `held` when it holds that very θ_s.
+fn angles_at<'a>(bearing: &Bearing, held: &'a mut Option<(u64, Angles)>, theta: f64) -> &'a Angles {
+    if held.as_ref().is_some_and(|(bits, _)| *bits != theta.to_bits()) {
+        *held = None;
+    }
+    &held.get_or_insert_with(|| (theta.to_bits(), bearing.angles(theta))).1
 }
 
 /// (δ, v, θ_s) bit for bit: what an evaluation depends on besides the parameters.
@@ -144,6 +156,7 @@ impl ElementInstance {
             bearing: Bearing::new(self.params.clone()),
             evaluated: None,
             equilibrium: None,
+            angles: None,
         })
     }
 
@@ -174,7 +187,7 @@ impl ElementInstance {
     fn evaluated(&mut self) -> &mut Evaluated {
         let (model, k, q, v, theta) = self.model_at_current_key();
         if model.evaluated.is_none() {
-            let force = model.bearing.element_force(&q, &v, &model.bearing.angles(theta));
+            let force = model.bearing.element_force(&q, &v, angles_at(&model.bearing, &mut model.angles, theta));
             model.evaluated = Some((k, Evaluated { force, derivatives: None, summary: None }));
         }
         &mut model.evaluated.as_mut().expect("just evaluated").1
@@ -189,7 +202,7 @@ impl ElementInstance {
         if model.evaluated.as_ref().is_some_and(|(_, e)| e.derivatives.is_some()) {
             return model.evaluated.as_ref().and_then(|(_, e)| e.derivatives.as_ref()).expect("just checked");
         }
-        let d = model.bearing.element_forces(&q, &v, &model.bearing.angles(theta));
+        let d = model.bearing.element_forces(&q, &v, angles_at(&model.bearing, &mut model.angles, theta));
         let fresh = Evaluated { force: d.force(), derivatives: None, summary: None };
         let (_, e) = model.evaluated.get_or_insert((k, fresh));
         e.derivatives.insert(d)
@@ -212,8 +225,8 @@ impl ElementInstance {
             return s;
         }
         let (q, theta) = (displacement(&self.inputs), self.shaft_angle());
-        let bearing = self.bearing();
-        let s = bearing.contact_summary(&q, &bearing.angles(theta));
+        let model = self.model();
+        let s = model.bearing.contact_summary(&q, angles_at(&model.bearing, &mut model.angles, theta));
         self.evaluated().summary = Some(s);
         s
     }
