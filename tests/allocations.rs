@@ -100,10 +100,20 @@ fn stepping_getting_and_setting_allocate_nothing() {
                 assert_eq!(fmi2DoStep(c, t, 1e-5, 1), 0);
                 assert_eq!(fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()), 0);
             }
+            // A held load that changes at every point of 1e-4 s and 1e-5 s, as a coupled
+            // master sends it: the jumps' exponential steps (issue 28) and their series.
+            let mut t = 0.203;
+            for (n, h) in (0..400).map(|n| (n, if n < 200 { 1e-4 } else { 1e-5 })) {
+                let f_y = 2000.0 + 100.0 * (n as f64 * 0.7).sin();
+                assert_eq!(fmi2SetReal(c, [vr::F_Y].as_ptr(), 1, [f_y].as_ptr()), 0);
+                assert_eq!(fmi2DoStep(c, t, h, 1), 0);
+                t += h;
+                assert_eq!(fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()), 0);
+            }
             let allocations = allocations() - before;
             counting(false);
             assert!(values.iter().all(|v| v.is_finite()));
-            assert_eq!(allocations, 0, "σ = {sigma}, P_irw = {p_irw}, solver {solver}: {allocations} heap allocations in 500 set/step/get rounds");
+            assert_eq!(allocations, 0, "σ = {sigma}, P_irw = {p_irw}, solver {solver}: {allocations} heap allocations in 900 set/step/get rounds");
             fmi2FreeInstance(c);
         }
     }
