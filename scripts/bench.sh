@@ -15,6 +15,9 @@ cargo bench --bench element --no-run
 # Real-time factor against the communication step, both FMUs, appended.
 cargo bench --bench small_steps --no-run
 "${pin[@]}" cargo bench --quiet --bench small_steps >> BENCHMARKS.md
+# Inputs that change at every communication point (a coupled master's), appended.
+cargo bench --bench coupled --no-run
+"${pin[@]}" cargo bench --quiet --bench coupled >> BENCHMARKS.md
 # diffsol against this crate's integrators (STYLE.md): its own workspace, so the test
 # suite never builds diffsol; appended to the same file.
 cargo build --release --quiet --manifest-path compare/diffsol/Cargo.toml
