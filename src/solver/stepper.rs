@@ -323,6 +323,14 @@ mod tests {
         }
     }
 
+    /// The damped oscillator from y0 = 1 at t = 0, and a RODAS4P stepper at tolerance 1e-6.
+    fn oscillator() -> (Oscillator, Stepper<7>, f64, State) {
+        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e3 };
+        let mut y = State::zeros();
+        y[0] = 1.0;
+        (o, Stepper::new(Solver::Rosenbrock(Rosenbrock::new(1e-6, State::repeat(1.0)))), 0.0, y)
+    }
+
     /// Requests every 1e-5 s on the damped oscillator, whose steps at tolerance 1e-6 are
     /// far longer: most requests are read from steps taken ahead, and they end exactly
     /// where asked, within the tolerance of the solution. Where f jumps at every request,
@@ -330,10 +338,7 @@ mod tests {
     /// requests held, 1002 jumping.
     #[test]
     fn steps_are_taken_ahead_only_between_jumps() {
-        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e3 };
-        let mut stepper = Stepper::new(Solver::Rosenbrock(Rosenbrock::new(1e-6, State::repeat(1.0))));
-        let (mut t, mut y) = (0.0, State::zeros());
-        y[0] = 1.0;
+        let (o, mut stepper, mut t, mut y) = oscillator();
         let mut worst = 0.0f64;
         for n in 1..=1000 {
             stepper.advance_to(&o, &mut t, &mut y, n as f64 * 1e-5).unwrap();
@@ -345,8 +350,7 @@ mod tests {
         assert!(held < 100, "{held} steps for 1000 requests");
         assert!(stepper.ahead().is_some() && worst < 1e-4, "{worst:e}");
         // The same requests with f jumping at each: u alternates between 0 and 1.
-        let mut stepper = Stepper::new(Solver::Rosenbrock(Rosenbrock::new(1e-6, State::repeat(1.0))));
-        let (mut t, mut y) = (0.0, State::zeros());
+        let (_, mut stepper, mut t, mut y) = oscillator();
         for n in 1..=1000 {
             stepper.set_jump((n > 1).then_some(Jump::ThenMoving));
             let problem = Relaxation { lambda: 10.0, u: (n % 2) as f64 };
@@ -362,10 +366,7 @@ mod tests {
     /// back equal, and what no stepper writes is refused.
     #[test]
     fn stops_end_on_a_boundary_and_a_saved_stepper_reads_back() {
-        let o = Oscillator { omega: 2.0 * std::f64::consts::PI * 50.0, zeta: 0.1, stiff_rate: 2e3 };
-        let mut stepper = Stepper::new(Solver::Rosenbrock(Rosenbrock::new(1e-6, State::repeat(1.0))));
-        let (mut t, mut y) = (0.0, State::zeros());
-        y[0] = 1.0;
+        let (o, mut stepper, mut t, mut y) = oscillator();
         for n in 1..=20 {
             stepper.advance_to(&o, &mut t, &mut y, n as f64 * 1e-5).unwrap();
         }
