@@ -35,10 +35,13 @@ if [ ${#need_apt[@]} -gt 0 ]; then
     fi
 fi
 
-if ! rustup target list --installed | grep -qx x86_64-pc-windows-gnu; then
-    echo "setup: adding the Rust target x86_64-pc-windows-gnu"
-    rustup target add x86_64-pc-windows-gnu
-fi
+# The Rust targets: win64 always, more where a caller asks (scripts/test.sh: aarch64).
+for target in x86_64-pc-windows-gnu ${SABB_EXTRA_TARGETS:-}; do
+    if ! rustup target list --installed | grep -qx "$target"; then
+        echo "setup: adding the Rust target $target"
+        rustup target add "$target"
+    fi
+done
 
 if [ ! -x .venv/bin/python ] || ! cmp -s requirements.txt .venv/.installed-requirements; then
     echo "setup: creating .venv with the pinned requirements"

@@ -7,24 +7,17 @@
 //! scripts/test.sh install them).
 
 mod abi;
+#[path = "common/masters.rs"]
+mod masters;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
 use abi::{Model, ELEMENT, SABB};
+use masters::{check_outputs, check_state_exchange, compile_master, extract_binary, root, rows, run, Rows};
 
 const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc-win32";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn run(command: &mut Command) -> String {
-    let out = command.output().unwrap_or_else(|e| panic!("{command:?}: {e} (bash scripts/setup.sh installs it)"));
-    assert!(out.status.success(), "{command:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
 /// The work folder with both masters, the Wine stand-in for bcryptprimitives.dll, and
 /// both FMUs' binaries, made once per test process.
@@ -33,41 +26,24 @@ fn work() -> &'static Path {
     DIR.get_or_init(|| {
         let dir = root().join("target/windows-tests");
         std::fs::create_dir_all(&dir).unwrap();
-        let source = root().join("tests/c_master");
-        run(Command::new("gcc")
-            .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
-            .arg(dir.join("master"))
-            .arg(source.join("master.c"))
-            .arg("-ldl"));
-        run(Command::new(MINGW_GCC)
-            .args(["-O2", "-Wall", "-Wextra", "-Werror", "-static", "-o"])
-            .arg(dir.join("master.exe"))
-            .arg(source.join("master.c")));
+        compile_master("gcc", &dir.join("master"), &["-ldl"]);
+        compile_master(MINGW_GCC, &dir.join("master.exe"), &["-static"]);
         run(Command::new(MINGW_GCC)
             .args(["-O2", "-shared", "-o"])
             .arg(dir.join("bcryptprimitives.dll"))
-            .arg(source.join("bcryptprimitives.c"))
+            .arg(root().join("tests/c_master/bcryptprimitives.c"))
             .arg("-ladvapi32"));
         for model in [&SABB, &ELEMENT] {
-            let fmu = root().join(format!("target/fmu/{}.fmu", model.identifier));
-            let mut archive = zip::ZipArchive::new(std::fs::File::open(&fmu).expect("the packaged FMU")).unwrap();
-            for (platform, extension) in [("linux64", "so"), ("win64", "dll")] {
-                let name = format!("binaries/{platform}/{}.{extension}", model.identifier);
-                let mut entry = archive.by_name(&name).unwrap_or_else(|_| panic!("{name} in {}", fmu.display()));
-                let mut out = std::fs::File::create(dir.join(format!("{}.{extension}", model.identifier))).unwrap();
-                std::io::copy(&mut entry, &mut out).unwrap();
-            }
+            extract_binary(model, "linux64", "so", &dir);
+            extract_binary(model, "win64", "dll", &dir);
         }
         dir
     })
 }
 
-/// What the master printed: one row of (t, outputs…) per communication point.
-type Rows = Vec<Vec<f64>>;
-
 fn master(windows: bool, model: &Model, args: &[String]) -> Rows {
     let dir = work();
-    let mut command = if windows {
+    let command = if windows {
         let mut c = Command::new("wine");
         c.arg(dir.join("master.exe")).arg(format!("{}.dll", model.identifier));
         c.env("WINEPREFIX", root().join("target/wine-prefix")).env("WINEDEBUG", "-all");
@@ -77,72 +53,7 @@ fn master(windows: bool, model: &Model, args: &[String]) -> Rows {
         c.arg(dir.join(format!("{}.so", model.identifier)));
         c
     };
-    command.current_dir(dir).arg(model.guid).args(args);
-    let text = run(&mut command);
-    text.lines().map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect()
-}
-
-/// Every column equal to 1e-12 of its largest magnitude.
-fn assert_equal(a: &Rows, b: &Rows, what: &str) {
-    assert_eq!(a.len(), b.len(), "{what}: row counts");
-    for column in 0..a[0].len() {
-        let scale = a.iter().map(|r| r[column].abs()).fold(0.0, f64::max);
-        let worst = a.iter().zip(b).map(|(x, y)| (x[column] - y[column]).abs()).fold(0.0, f64::max);
-        assert!(worst <= 1e-12 * scale, "{what}: column {column} differs by {worst:e} (scale {scale:e})");
-    }
-}
-
-fn list(model: &Model, items: &[(&str, f64)]) -> String {
-    items.iter().map(|(n, v)| format!("{}={v:e}", model.vr(n))).collect::<Vec<_>>().join(",")
-}
-
-fn outputs(model: &Model) -> String {
-    model.real_outputs().iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")
-}
-
-/// (name, model, stop, step, start values, ramps): the experiments both platforms run.
-fn experiments() -> Vec<(&'static str, &'static Model, f64, f64, String, String)> {
-    let start = [("F_y", 200.0), ("F_z", 40.0), ("e", 0.02)];
-    let journal = [("delta_x", 1e-6), ("delta_y", 17e-6), ("delta_z", 3e-6), ("v_y", 1e-3), ("sigma", 1e-3)];
-    // A spall on each race: the depth profile's sines and arctangents are portable code too.
-    let spalled =
-        [("F_y", 2000.0), ("F_z", 40.0), ("sigma", 2.5e-5), ("spall_or_depth", 20e-6), ("spall_ir_depth", 10e-6)];
-    let spalled_journal = [journal.as_slice(), &[("spall_ir_depth", 20e-6), ("spall_ir_width", 0.3)]].concat();
-    vec![
-        ("sabb default experiment", &SABB, 1.0, 1e-3, String::new(), String::new()),
-        ("sabb starting procedure", &SABB, 2.0, 1e-3, list(&SABB, &start), list(&SABB, &[("omega_s", 50.0)])),
-        ("sabb_element default experiment", &ELEMENT, 1.0, 1e-3, String::new(), String::new()),
-        (
-            "sabb_element speed ramp",
-            &ELEMENT,
-            2.0,
-            1e-3,
-            list(&ELEMENT, &journal),
-            list(&ELEMENT, &[("omega_s", 50.0)]),
-        ),
-        ("sabb with spalls", &SABB, 0.5, 1e-3, list(&SABB, &spalled), list(&SABB, &[("omega_s", 50.0)])),
-        (
-            "sabb_element with an inner spall",
-            &ELEMENT,
-            2.0,
-            1e-3,
-            list(&ELEMENT, &spalled_journal),
-            list(&ELEMENT, &[("omega_s", 50.0)]),
-        ),
-    ]
-}
-
-fn arguments(stop: f64, h: f64, set: &str, ramp: &str, model: &Model, extra: &[String]) -> Vec<String> {
-    let mut args = vec![stop.to_string(), h.to_string()];
-    if !set.is_empty() {
-        args.push(format!("set:{set}"));
-    }
-    if !ramp.is_empty() {
-        args.push(format!("ramp:{ramp}"));
-    }
-    args.push(format!("out:{}", outputs(model)));
-    args.extend_from_slice(extra);
-    args
+    rows(command, dir, model, args)
 }
 
 #[test]
@@ -171,29 +82,10 @@ fn win64_binaries_import_only_system_dlls() {
 
 #[test]
 fn win64_under_wine_gives_the_outputs_of_linux64() {
-    for (what, model, stop, h, set, ramp) in experiments() {
-        let args = arguments(stop, h, &set, &ramp, model, &[]);
-        let linux = master(false, model, &args);
-        let windows = master(true, model, &args);
-        assert_eq!(linux.len(), (stop / h).round() as usize + 1);
-        assert_equal(&linux, &windows, what);
-        println!("{what}: {} rows x {} columns equal to 1e-12", linux.len(), linux[0].len());
-    }
+    check_outputs(master);
 }
 
 #[test]
 fn fmu_states_serialized_on_one_platform_restore_on_the_other() {
-    for (what, model, stop, h, set, ramp) in experiments().into_iter().filter(|e| !e.4.is_empty()) {
-        let half = (stop / h / 2.0).round() as usize;
-        for (saver, loader) in [(false, true), (true, false)] {
-            let file = format!("{}-{}.state", model.identifier, if saver { "win64" } else { "linux64" });
-            let save = arguments(stop, h, &set, &ramp, model, &[format!("save:{file}@{half}")]);
-            let full = master(saver, model, &save);
-            let load = arguments(stop, h, &set, &ramp, model, &[format!("load:{file}")]);
-            let resumed = master(loader, model, &load);
-            assert_equal(&full[half..].to_vec(), &resumed, &format!("{what}, saved on {file}"));
-            // The restored run really starts half way, not from the start values.
-            assert_eq!(resumed[0][0], full[half][0]);
-        }
-    }
+    check_state_exchange(master, ["linux64", "win64"]);
 }
