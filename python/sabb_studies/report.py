@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import signal  # noqa: E402
 
-from . import analysis, claims  # noqa: E402
+from . import ROOT, analysis, claims  # noqa: E402
 from .sweep import Regime, Study  # noqa: E402
 
 AXES = analysis.AXES
@@ -448,6 +448,18 @@ STYLE = ("body{font-family:sans-serif;max-width:95em;margin:1.5em auto;line-heig
          "table.claims td:last-child{min-width:24em}")
 
 
+def shown_path(path: str | Path) -> str:
+    """A path as the page shows it: relative to the repository where it lies inside it, else its
+    file name. The page names no absolute path, so that it reads the same wherever it was made."""
+    p = Path(path)
+    if not p.is_absolute():
+        return p.as_posix()
+    try:
+        return p.resolve().relative_to(ROOT).as_posix()
+    except ValueError:
+        return p.name
+
+
 def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, systems: list[dict] = ()) -> Path:
     others = {w["study"].name: w["runs"] for w in written}
     for w in written:
@@ -458,7 +470,7 @@ def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, s
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>SABB studies</title>",
         f"<style>{STYLE}</style></head><body>",
         "<h1>The paper's parametric studies, run through the SABB FMU</h1>",
-        f"<p>Zhuo, Zhou &amp; Yang (J. Sound Vib. 2014), section 4, reproduced with <code>{html.escape(str(fmu_path))}</code> "
+        f"<p>Zhuo, Zhou &amp; Yang (J. Sound Vib. 2014), section 4, reproduced with <code>{html.escape(shown_path(fmu_path))}</code> "
         "through fmpy. Each run starts from the static equilibrium at ω_s = 0, the speed is switched on at t = 0 "
         "(or ramped, where a study says so), and the transient named in each study is discarded. The damping "
         "regimes: " + "; ".join(f"<b>{html.escape(t.replace('_', ' '))}</b>: {html.escape(label)}" for t, label in regimes.items())
@@ -467,7 +479,8 @@ def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, s
         "(docs/model.md §6). Amplitudes are in SI units, not the paper's (which mixes mm and N); "
         "its characteristic frequencies and trends are the target. Every frequency and speed in the checks is "
         "computed from the run's own parameters. The accuracy of the integration behind these numbers is measured in "
-        "<a href='../BENCHMARKS.md'>BENCHMARKS.md</a> (sections b and f). "
+        "the repository's BENCHMARKS.md (sections b and f; the page links only to files in its own folder, so that "
+        "it can be moved). "
         f"Report written in {elapsed:.0f} s.</p>",
         "<h2>The paper against this simulation</h2>",
         "<p>One row per claim of section 4. A cell gives the verdict in that regime and the numbers it rests on "
@@ -503,7 +516,7 @@ def write_index(out: Path, written: list[dict], elapsed: float, fmu_path: str, s
             parts.append("<p>Data: " + ", ".join(f"<a href='{f}'>{f}</a>" for f in sec["files"] if ".csv" in f) + "</p>")
     for system in systems:
         parts.append(f"<h2>{html.escape(system['title'])}</h2><p>{html.escape(system['description'])} "
-                     f"Source: <code>{html.escape(system['source'])}</code>.</p>")
+                     f"Source: <code>{html.escape(shown_path(system['source']))}</code>.</p>")
         parts.append(system.get("html", ""))
         for f in system["files"]:
             if f.endswith(".png"):
