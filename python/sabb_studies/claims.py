@@ -14,7 +14,7 @@ kinds:
   peak_at_unbalance  metric: largest at the swept load nearest F_u = M·e·ω_s²
   near          metric, reference, within: |metric/reference − 1| ≤ within at every value
   odd_even      metric: every odd value below the mean of its even neighbours
-  slower_than   metric, study: grows less (last/first) than in that study
+  slower_than   metric or metrics, study: each grows less (last/first) than in that study
   row_unloading metric: a row unloads along the sweep, and the metric peaks there
   start_trend   checks = [{series, trend}]: windowed RMS against ω_s during the run-up
   start_resonance  the z vibration of the run-up peaks where F_u = F_y + M g
@@ -150,6 +150,15 @@ def _mark(ok: bool) -> str:
     return " ✓" if ok else " ✗"
 
 
+def checked_metrics(claim: dict) -> list[str]:
+    """The metrics a claim's verdict rests on: its `checks`, `metrics` or `metric`."""
+    if "checks" in claim:
+        return [c["metric"] for c in claim["checks"] if "metric" in c]
+    if "metrics" in claim:
+        return list(claim["metrics"])
+    return [claim["metric"]] if "metric" in claim else []
+
+
 def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, list[dict]]) -> tuple[bool | None, str]:
     kind = claim["kind"]
     omega_s = study.inputs["omega_s"]
@@ -246,14 +255,18 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
                 parts.append(f"{v:g}: {_value(m, x)} vs {_value(m, neighbours)}" + _mark(ok))
         return (all(results) if results else None), f"{m}, odd N against the mean of its even neighbours: " + "; ".join(parts)
     if kind == "slower_than":
-        m = claim["metric"]
         other = [r for r in others.get(claim["study"], []) if r["regime"] == regime]
         if not other:
             return None, f"study {claim['study']} was not run in this regime"
-        growth = runs[-1]["metrics"][m] / runs[0]["metrics"][m]
-        reference = other[-1]["metrics"][m] / other[0]["metrics"][m]
-        ok = growth < reference
-        return ok, f"{m} grows ×{growth:.3g} over the sweep, ×{reference:.3g} in {claim['study']}" + _mark(ok)
+        # Every quantity the row names: it holds where each grows more slowly.
+        results, parts = [], []
+        for m in checked_metrics(claim):
+            growth = runs[-1]["metrics"][m] / runs[0]["metrics"][m]
+            reference = other[-1]["metrics"][m] / other[0]["metrics"][m]
+            ok = growth < reference
+            results.append(ok)
+            parts.append(f"{m} grows ×{growth:.3g} over the sweep, ×{reference:.3g} in {claim['study']}" + _mark(ok))
+        return all(results), "; ".join(parts)
     if kind == "row_unloading":
         m = claim["metric"]
         rows = [min(r["metrics"]["n_loaded_1"], r["metrics"]["n_loaded_2"]) for r in runs]

@@ -2,11 +2,13 @@
 executed; the trends mean what their names say; the rotor's parameters come from the run."""
 
 import math
+import re
+import tomllib
 
 import numpy as np
 import pytest
 
-from sabb_studies import analysis, claims
+from sabb_studies import STUDIES, analysis, claims
 
 TABLE_2 = {"N_b": 11, "f_or": 2.965, "N_irw": 11, "N_orw": 0}
 
@@ -129,3 +131,28 @@ def test_dominance_is_the_largest_peak_and_names_its_line():
     on_top = {"kind": "dominant", "at_values": [11], "axes": ["z"], "line": {"inner_pass": 1}, "band": [5.0, 150.0]}
     assert _verdict(on_top, [run]) is True
     assert _verdict(on_top | {"line": {"ball_pass": 1}}, [run]) is False
+
+
+# The paper's symbols for displacement, velocity and acceleration, and the metric families
+# that measure them: q, q̇ (q + U+0307) and q̈ (q + U+0308).
+QUANTITIES = {
+    "displacement": (re.compile(r"(?<![A-Za-z_])q(?![A-Za-z_\u0307\u0308])"), ("rms_delta", "peak_delta")),
+    "velocity": (re.compile("q\u0307"), ("rms_v", "peak_v")),
+    "acceleration": (re.compile("q\u0308"), ("rms_a", "peak_a", "mean_abs_a")),
+}
+
+
+def test_a_row_checks_every_quantity_it_names_and_no_other():
+    """Issue 32, §2: 'q, q̇ and q̈ grow more slowly' was judged on q̈ alone. A row whose paper
+    text names q, q̇ or q̈ checks each of them, and no quantity it does not name."""
+    rows = 0
+    for path in sorted(STUDIES.glob("*.toml")):
+        for claim in tomllib.loads(path.read_text())["claim"]:
+            metrics = claims.checked_metrics(claim)
+            named = {q for q, (symbol, _) in QUANTITIES.items() if symbol.search(claim["paper"])}
+            if not named:
+                continue
+            rows += 1
+            checked = {q for q, (_, families) in QUANTITIES.items() if any(m.startswith(families) for m in metrics)}
+            assert checked == named, f"{path.name}, {claim['figure']}: names {sorted(named)}, checks {metrics}"
+    assert rows >= 7, rows
