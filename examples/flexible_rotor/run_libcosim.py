@@ -6,6 +6,7 @@ SSP file is ssp/SystemStructure.ssd (tests/python/test_coupling.py runs both).
     .venv/bin/python examples/flexible_rotor/run_libcosim.py [OUT]
 """
 
+import os
 import sys
 from pathlib import Path
 
@@ -28,4 +29,13 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    code = main(sys.argv[1:])
+    # The partner FMUs are PythonFMU archives: their library finalizes its embedded
+    # interpreter when it is unloaded at exit (finalizePythonInterpreter, from _dl_fini),
+    # inside this Python process, and valgrind shows it reading freed memory there. From a
+    # freshly made venv that aborted about one run in two ("corrupted double-linked list")
+    # after the results were written. Everything is written and closed by now: leave
+    # without the unload.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
