@@ -37,6 +37,12 @@ fn work() -> &'static Path {
             extract_binary(model, "linux64", "so", &dir);
             extract_binary(model, "win64", "dll", &dir);
         }
+        // The prefix made once, before the tests start Wine from several threads at once:
+        // first starts on a new prefix race (seen once on a fresh clone: "chdir to
+        // /tmp/wine-…/server-…: No such file or directory").
+        let prefix = root().join("target/wine-prefix");
+        run(Command::new("wine").args(["wineboot", "--init"]).env("WINEPREFIX", &prefix).env("WINEDEBUG", "-all"));
+        run(Command::new("wineserver").arg("-w").env("WINEPREFIX", &prefix));
         dir
     })
 }
