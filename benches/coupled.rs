@@ -15,10 +15,13 @@
 mod abi;
 #[path = "../tests/common/accuracy.rs"]
 mod accuracy;
+#[path = "../tests/common/varying.rs"]
+mod varying;
 
 use std::time::Instant;
 
 use abi::{Fmu, OK};
+use varying::{errors, Varying};
 
 /// The communication steps of the table (s).
 const STEPS: [f64; 5] = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5];
@@ -27,33 +30,19 @@ const DURATION: f64 = 1.0;
 /// The run whose second half is compared with tolerance 1e-10 (s).
 const ACCURACY_RUN: f64 = 0.3;
 
-/// The inputs of the table's rows.
-#[derive(Clone, Copy, PartialEq)]
-enum Inputs {
-    /// F = (0, 2000, 40) N, ω_s = 50 rad/s.
-    Constant,
-    /// F_y = 2000 N + 100 N·sin(2π·100 Hz·t), held over each step.
-    Load,
-    /// ω_s = 50 rad/s + 1 rad/s·sin(2π·10 Hz·t), held over each step.
-    Speed,
+/// The name of a row's inputs in the table.
+fn name(inputs: Varying) -> &'static str {
+    match inputs {
+        Varying::Constant => "constant",
+        Varying::Load => "F_y varying",
+        Varying::Speed => "ω_s varying",
+    }
 }
 
-impl Inputs {
-    fn name(self) -> &'static str {
-        match self {
-            Inputs::Constant => "constant",
-            Inputs::Load => "F_y varying",
-            Inputs::Speed => "ω_s varying",
-        }
-    }
-
-    /// F_x, F_y, F_z and ω_s at t.
-    fn at(self, t: f64) -> [f64; 4] {
-        let two_pi = 2.0 * std::f64::consts::PI;
-        let f_y = if self == Inputs::Load { 2000.0 + 100.0 * (two_pi * 100.0 * t).sin() } else { 2000.0 };
-        let omega_s = if self == Inputs::Speed { 50.0 + (two_pi * 10.0 * t).sin() } else { 50.0 };
-        [0.0, f_y, 40.0, omega_s]
-    }
+/// F_x, F_y, F_z and ω_s at t, as SetReal takes them.
+fn values(inputs: Varying, t: f64) -> [f64; 4] {
+    let u = inputs.inputs(t);
+    [u.force.x, u.force.y, u.force.z, u.omega_s]
 }
 
 /// An instance at damping `sigma` and tolerance `tolerance` (0: the default), initialized
@@ -78,7 +67,7 @@ struct Run {
 }
 
 /// `duration` s of the coupled loop at communication step `comm`.
-fn run(sigma: f64, inputs: Inputs, comm: f64, tolerance: f64, duration: f64) -> Run {
+fn run(sigma: f64, inputs: Varying, comm: f64, tolerance: f64, duration: f64) -> Run {
     let fmu = sabb(sigma, tolerance);
     let vr_in: Vec<u32> = ["F_x", "F_y", "F_z", "omega_s"].iter().map(|n| abi::vr(n)).collect();
     let vr_out: Vec<u32> = ["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z"].iter().map(|n| abi::vr(n)).collect();
@@ -88,7 +77,7 @@ fn run(sigma: f64, inputs: Inputs, comm: f64, tolerance: f64, duration: f64) -> 
     for (k, out) in states.iter_mut().enumerate() {
         let t = k as f64 * comm;
         unsafe {
-            (fmu.api.fmi2SetReal)(fmu.c, vr_in.as_ptr(), 4, inputs.at(t).as_ptr());
+            (fmu.api.fmi2SetReal)(fmu.c, vr_in.as_ptr(), 4, values(inputs, t).as_ptr());
             assert_eq!((fmu.api.fmi2DoStep)(fmu.c, t, comm, 1), OK, "{}", fmu.last_message());
             (fmu.api.fmi2GetReal)(fmu.c, vr_out.as_ptr(), 6, out.as_mut_ptr());
         }
@@ -99,7 +88,7 @@ fn run(sigma: f64, inputs: Inputs, comm: f64, tolerance: f64, duration: f64) -> 
 }
 
 /// The best wall time of three runs, with the work of one (the same in each).
-fn timed(sigma: f64, inputs: Inputs, comm: f64) -> Run {
+fn timed(sigma: f64, inputs: Varying, comm: f64) -> Run {
     let mut best = run(sigma, inputs, comm, 0.0, DURATION);
     for _ in 0..2 {
         best.wall = best.wall.min(run(sigma, inputs, comm, 0.0, DURATION).wall);
@@ -107,23 +96,11 @@ fn timed(sigma: f64, inputs: Inputs, comm: f64) -> Run {
     best
 }
 
-/// max|x − x_ref| / std(x_ref) over the second half, the worst displacement and the worst
-/// velocity.
-fn errors(run: &Run, reference: &Run) -> (f64, f64) {
-    let half = run.states.len() / 2;
-    let axis = |c: usize| {
-        let x: Vec<f64> = run.states[half..].iter().map(|s| s[c]).collect();
-        let r: Vec<f64> = reference.states[half..].iter().map(|s| s[c]).collect();
-        accuracy::relative_error(&x, &r)
-    };
-    ((0..3).map(axis).fold(0.0, f64::max), (3..6).map(axis).fold(0.0, f64::max))
-}
-
-fn inputs_named(name: &str) -> Inputs {
+fn inputs_named(name: &str) -> Varying {
     match name {
-        "constant" => Inputs::Constant,
-        "load" => Inputs::Load,
-        "speed" => Inputs::Speed,
+        "constant" => Varying::Constant,
+        "load" => Varying::Load,
+        "speed" => Varying::Speed,
         other => panic!("inputs {other}: constant, load or speed"),
     }
 }
@@ -146,18 +123,18 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut small_step_ratios = Vec::new();
     for sigma in [0.0025, 2.5e-5] {
-        let constant: Vec<Run> = STEPS.iter().map(|&comm| timed(sigma, Inputs::Constant, comm)).collect();
+        let constant: Vec<Run> = STEPS.iter().map(|&comm| timed(sigma, Varying::Constant, comm)).collect();
         // RTF(1e-4 s) / RTF(1e-3 s).
         small_step_ratios.push((sigma, constant[0].wall / constant[2].wall));
-        for inputs in [Inputs::Constant, Inputs::Load, Inputs::Speed] {
+        for inputs in [Varying::Constant, Varying::Load, Varying::Speed] {
             for (i, &comm) in STEPS.iter().enumerate() {
-                let r = if inputs == Inputs::Constant { &constant[i] } else { &timed(sigma, inputs, comm) };
+                let r = if inputs == Varying::Constant { &constant[i] } else { &timed(sigma, inputs, comm) };
                 let rtf = DURATION / r.wall;
                 let short = run(sigma, inputs, comm, 0.0, ACCURACY_RUN);
-                let (ed, ev) = errors(&short, &run(sigma, inputs, comm, 1e-10, ACCURACY_RUN));
+                let (ed, ev) = errors(&short.states, &run(sigma, inputs, comm, 1e-10, ACCURACY_RUN).states);
                 println!(
                     "| {sigma} | {} | {comm:.0e} | {rtf:.1} | {:.2} | {:.2} | {:.2} | {:.3} | {ed:.1e} | {ev:.1e} |",
-                    inputs.name(),
+                    name(inputs),
                     rtf * constant[i].wall / DURATION,
                     r.wall / (DURATION / comm) * 1e6,
                     r.evaluations,

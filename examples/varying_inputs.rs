@@ -32,8 +32,11 @@ fn main() {
                     continue;
                 }
                 let r = run(sigma, case, comm, tolerance, 0.3);
-                let (delta, v) =
-                    if work_only { (f64::NAN, f64::NAN) } else { errors(&r, &run(sigma, case, comm, 1e-10, 0.3)) };
+                let (delta, v) = if work_only {
+                    (f64::NAN, f64::NAN)
+                } else {
+                    errors(&r.states, &run(sigma, case, comm, 1e-10, 0.3).states)
+                };
                 let per = |n: u64| n as f64 / r.points as f64;
                 println!(
                     "| {sigma} | {case:?} | {comm:e} | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} | {delta:.1e} | {v:.1e} |",

@@ -17,7 +17,8 @@ fn held_inputs_that_change_at_every_point_keep_the_accuracy_bounds() {
     for sigma in [0.0025, 2.5e-5] {
         for case in [Varying::Load, Varying::Speed] {
             for comm in [1e-4, 1e-5] {
-                let (delta, v) = errors(&run(sigma, case, comm, 1e-7, 0.3), &run(sigma, case, comm, 1e-10, 0.3));
+                let (delta, v) =
+                    errors(&run(sigma, case, comm, 1e-7, 0.3).states, &run(sigma, case, comm, 1e-10, 0.3).states);
                 println!("sigma {sigma} {case:?} comm {comm:e}: delta {delta:.1e} v {v:.1e} of std");
                 assert!(delta <= 1e-4, "sigma {sigma} {case:?} at {comm:e} s: delta off by {delta:.1e} of its spread");
                 assert!(v <= 1e-3, "sigma {sigma} {case:?} at {comm:e} s: v off by {v:.1e} of its spread");

@@ -239,8 +239,11 @@ impl Simulation {
     ) -> Result<(), SimulationError> {
         let ramp = self.now.inputs;
         let inputs_after = InputRamp { t0: t_end, value: ramp.at(t_end), rate: ramp.rate };
-        // Inside the step taken ahead: its interpolant, and nothing to copy.
-        if let Some(y) = self.now.stepper.read_ahead(t_end).filter(|_| observer.is_none() && t_end > self.now.time) {
+        // Inside the step taken ahead: its interpolant, and nothing to copy (read only where
+        // it is used: unobserved, and forward in time).
+        let inside =
+            if observer.is_none() && t_end > self.now.time { self.now.stepper.read_ahead(t_end) } else { None };
+        if let Some(y) = inside {
             if !y.iter().all(|x| x.is_finite()) {
                 return Err(SimulationError::NonFiniteOutputs { t: t_end });
             }

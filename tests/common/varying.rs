@@ -67,14 +67,14 @@ pub fn run(sigma: f64, case: Varying, comm: f64, tolerance: f64, duration: f64) 
     Run { states, work, points: n - n / 2, wall }
 }
 
-/// max|x − x_ref|/std(x_ref) over the second half, the worst of the three displacements
-/// and the worst of the three velocities.
-pub fn errors(run: &Run, reference: &Run) -> (f64, f64) {
-    let half = run.states.len() / 2;
+/// max|x − x_ref|/std(x_ref) over the second half of the states (δ, v) after each step,
+/// the worst of the three displacements and the worst of the three velocities.
+pub fn errors(states: &[[f64; 6]], reference: &[[f64; 6]]) -> (f64, f64) {
+    let half = states.len() / 2;
     let mut worst = [0.0f64; 2];
     for c in 0..6 {
-        let x: Vec<f64> = run.states[half..].iter().map(|s| s[c]).collect();
-        let r: Vec<f64> = reference.states[half..].iter().map(|s| s[c]).collect();
+        let x: Vec<f64> = states[half..].iter().map(|s| s[c]).collect();
+        let r: Vec<f64> = reference[half..].iter().map(|s| s[c]).collect();
         worst[c / 3] = worst[c / 3].max(super::accuracy::relative_error(&x, &r));
     }
     (worst[0], worst[1])
