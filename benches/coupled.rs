@@ -51,9 +51,7 @@ fn sabb(sigma: f64, tolerance: f64) -> Fmu {
     let fmu = Fmu::new("coupled");
     let set = [("sigma", sigma), ("e", 0.02), ("F_x", 0.0), ("F_y", 2000.0), ("F_z", 40.0)];
     assert_eq!(fmu.set(&set), OK);
-    unsafe { assert_eq!((fmu.api.fmi2SetupExperiment)(fmu.c, (tolerance > 0.0) as i32, tolerance, 0.0, 0, 0.0), OK) };
-    assert_eq!(fmu.enter(), OK);
-    assert_eq!(fmu.exit(), OK);
+    fmu.initialize_at_tolerance(tolerance);
     fmu
 }
 

@@ -33,9 +33,7 @@ fn sabb(sigma: f64, tolerance: f64) -> Fmu {
     let fmu = Fmu::new("small steps");
     let set = [("sigma", sigma), ("e", 0.02), ("F_x", FORCE[0]), ("F_y", FORCE[1]), ("F_z", FORCE[2])];
     assert_eq!(fmu.set(&set), OK);
-    unsafe { assert_eq!((fmu.api.fmi2SetupExperiment)(fmu.c, (tolerance > 0.0) as i32, tolerance, 0.0, 0, 0.0), OK) };
-    assert_eq!(fmu.enter(), OK);
-    assert_eq!(fmu.exit(), OK);
+    fmu.initialize_at_tolerance(tolerance);
     fmu
 }
 

@@ -279,6 +279,15 @@ impl Fmu {
         assert_eq!(self.exit(), OK, "{}", self.last_message());
     }
 
+    /// [`Fmu::initialize`] with the experiment's tolerance `tolerance` (0: none given, the
+    /// FMU's default), from t = 0 with no stop time.
+    pub fn initialize_at_tolerance(&self, tolerance: f64) {
+        let defined = (tolerance > 0.0) as i32;
+        unsafe { assert_eq!((self.api.fmi2SetupExperiment)(self.c, defined, tolerance, 0.0, 0, 0.0), OK) };
+        assert_eq!(self.enter(), OK);
+        assert_eq!(self.exit(), OK, "{}", self.last_message());
+    }
+
     pub fn set(&self, pairs: &[(&str, f64)]) -> fmi2Status {
         let mut status = OK;
         for (name, value) in pairs {
