@@ -2,7 +2,8 @@
 
 use quick_xml::events::Event;
 use quick_xml::Reader;
-use sabb::fmi::instance::{Instance, Status};
+use sabb::fmi::core::Status;
+use sabb::fmi::sabb::Instance;
 use sabb::fmi::variables::{element, Causality, Kind, VariableInfo, MODEL_DESCRIPTION, VARIABLES};
 use sabb::fmi::{Access, FmuInstance};
 

@@ -19,7 +19,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use sabb::fmi::instance::{Instance, Status};
+use sabb::fmi::core::Status;
+use sabb::fmi::sabb::Instance;
 use sabb::fmi::variables::{
     self, element, Causality, Kind, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_DESCRIPTION, VARIABLES,
 };

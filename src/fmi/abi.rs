@@ -15,7 +15,7 @@ use fmi_sys::fmi2::*;
 
 use super::core::{mask, FmuInstance, Logger, SavedState, Status, StatusKind};
 use super::element::ElementInstance;
-use super::instance::Instance;
+use super::sabb::Instance;
 use super::variables::{element, GUID};
 
 /// Marks a live component; cleared when it is freed.

@@ -1,9 +1,8 @@
 //! What every FMU of this crate shares in its FMI 2.0 layer: the co-simulation state
 //! machine and its masks, statuses, logging by category, and the calls whose behaviour
 //! does not depend on the model (debug logging, status queries, cancel, terminate).
-//! Each model's instance ([`super::instance::Instance`] for sabb,
-//! [`super::element::ElementInstance`] for sabb_element) holds a [`Core`] and
-//! implements [`FmuInstance`], the one interface the ABI (abi.rs) drives.
+//! The driver ([`super::driver::Driver`]) holds a [`Core`] and implements
+//! [`FmuInstance`], the one interface the ABI (abi.rs) drives, for every model.
 
 use crate::bearing::{BearingError, BearingParams};
 
@@ -88,7 +87,7 @@ pub enum StatusKind {
 }
 
 /// A refusal: the status to return and what to tell the user.
-pub(crate) struct Refusal {
+pub struct Refusal {
     pub status: Status,
     pub message: String,
 }
@@ -97,9 +96,9 @@ pub(crate) fn refuse(message: impl Into<String>) -> Refusal {
     Refusal { status: Status::Error, message: message.into() }
 }
 
-pub(crate) type Outcome = Result<Status, Refusal>;
+pub type Outcome = Result<Status, Refusal>;
 
-/// A captured FMU state of either FMU (sabb's `FmuState`, the element's `ElementState`),
+/// A captured FMU state of any FMU (the driver's [`super::driver::Saved`]),
 /// as the ABI hands it out and takes it back.
 pub trait Snapshot: std::any::Any {
     /// The serialized form, with header and checksum (state.rs).

@@ -1,20 +1,17 @@
-//! One instance of the force element, sabb_element.fmu: the journal's motion in, the
-//! bearing force and its exact partial derivatives out ([`crate::bearing::element`]).
-//! Its only state is the shaft angle θ_s = θ0_s + ∫ω_s dt, advanced exactly over a
-//! step, also along a speed ramp given by the input derivative of ω_s.
+//! The force element's own part for the driver (driver.rs), sabb_element.fmu: the
+//! journal's motion in, the bearing force and its exact partial derivatives out
+//! ([`crate::bearing::element`]). Its only state is the shaft angle
+//! θ_s = θ0_s + ∫ω_s dt, advanced exactly over a step, also along a speed ramp given by
+//! the input derivative of ω_s.
 
 use nalgebra::Vector3;
 
 use crate::bearing::contact::Angles;
 use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces, Equilibrium};
 
-use super::core::{
-    check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
-    guarded_with, inputs_only, mask, physics_refuses, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome,
-    Phase, Refusal, Status, Variables,
-};
-use super::core::{SavedState, Snapshot};
-use super::state::{decode_params, encode_params, frame, unframe, DecodeError, Decoder, Encoder};
+use super::core::{check_settable, physics_refuses, refuse, variable, Outcome, Phase, Refusal, Status};
+use super::driver::{Context, Driver, Experiment, Io, Model};
+use super::state::{decode_params, encode_params, DecodeError, Decoder, Encoder};
 use super::variables::element::{lookup, start, vr, GUID, VARIABLES};
 use super::variables::{Causality, Kind, VariableInfo};
 
@@ -29,27 +26,40 @@ const DIFFERENCE_STEP: f64 = 1e-4;
 /// Scales of δ (m), v (m/s) and ω_s (rad/s) for those differences.
 const INPUT_SCALES: [f64; INPUTS] = [1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3, 1.0];
 
-/// Everything that makes up an element instance's state (fmi2GetFMUstate).
+/// One instance of sabb_element.fmu.
+pub type ElementInstance = Driver<Element>;
+
+/// The element's inputs (δx, δy, δz, vx, vy, vz, ω_s).
+pub type ElementInputs = [f64; INPUTS];
+
+/// The element's parameters: the bearing's, and the static load of the equilibrium aid.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ElementState {
-    pub phase: Phase,
+pub struct ElementSettings {
     pub params: BearingParams,
     /// The parameters F_static_x, _y, _z (N).
     pub static_load: [f64; 3],
-    pub start_time: f64,
-    pub stop_time: Option<f64>,
-    /// (δx, δy, δz, vx, vy, vz, ω_s) and their rates.
-    pub inputs: [f64; INPUTS],
-    pub rates: [f64; INPUTS],
+}
+
+impl Default for ElementSettings {
+    fn default() -> Self {
+        Self {
+            params: BearingParams::default(),
+            static_load: [start::F_STATIC_X, start::F_STATIC_Y, start::F_STATIC_Z],
+        }
+    }
+}
+
+/// The element's part of an FMU state besides its settings: its time and shaft angle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ElementPayload {
     pub time: f64,
     pub theta_s: f64,
-    pub last_successful_time: f64,
 }
 
 /// The bearing of the current parameters, what it computed at the last journal
 /// position, velocity and shaft angle asked about, and the static equilibrium of the
 /// parameters once asked for.
-struct Model {
+struct Cache {
     bearing: Bearing,
     evaluated: Option<(Key, Evaluated)>,
     equilibrium: Option<Equilibrium>,
@@ -83,22 +93,16 @@ struct Evaluated {
     summary: Option<ContactSummary>,
 }
 
-/// One instance of sabb_element.fmu.
-pub struct ElementInstance {
-    core: Core,
-    params: BearingParams,
-    static_load: [f64; 3],
-    start_time: f64,
-    stop_time: Option<f64>,
-    inputs: [f64; INPUTS],
-    rates: [f64; INPUTS],
+/// sabb_element.fmu's model.
+pub struct Element {
+    settings: ElementSettings,
     time: f64,
     theta_s: f64,
     /// Built from the parameters when first needed after they change.
-    model: Option<Model>,
-    #[cfg(feature = "panic-injection")]
-    panic_in_next_step: bool,
+    model: Option<Cache>,
 }
+
+type Cx<'a> = Context<'a, ElementInputs>;
 
 fn displacement(u: &[f64; INPUTS]) -> Vector3<f64> {
     Vector3::new(u[0], u[1], u[2])
@@ -108,52 +112,10 @@ fn velocity(u: &[f64; INPUTS]) -> Vector3<f64> {
     Vector3::new(u[3], u[4], u[5])
 }
 
-impl HasCore for ElementInstance {
-    fn core(&mut self) -> &mut Core {
-        &mut self.core
-    }
-}
-
-impl ElementInstance {
-    pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
-        let params = BearingParams::default();
-        let instance = Self {
-            core: Core::new(name, logger, logging_on),
-            theta_s: params.theta0_s,
-            params,
-            static_load: Self::start_static_load(),
-            start_time: 0.0,
-            stop_time: None,
-            inputs: Self::start_inputs(),
-            rates: [0.0; INPUTS],
-            time: 0.0,
-            model: None,
-            #[cfg(feature = "panic-injection")]
-            panic_in_next_step: false,
-        };
-        instance.core.log_event("fmi2Instantiate: force element created (co-simulation)");
-        instance
-    }
-
-    fn start_static_load() -> [f64; 3] {
-        [start::F_STATIC_X, start::F_STATIC_Y, start::F_STATIC_Z]
-    }
-
-    fn start_inputs() -> [f64; INPUTS] {
-        let mut u = [0.0; INPUTS];
-        for (i, v) in lookup_inputs().enumerate() {
-            u[i] = v.start.unwrap_or(0.0);
-        }
-        u
-    }
-
-    fn call(&mut self, function: &str, allowed: u32, body: impl FnOnce(&mut Self) -> Outcome) -> Status {
-        guarded(self, function, allowed, body)
-    }
-
-    fn model(&mut self) -> &mut Model {
-        self.model.get_or_insert_with(|| Model {
-            bearing: Bearing::new(self.params.clone()),
+impl Element {
+    fn model(&mut self) -> &mut Cache {
+        self.model.get_or_insert_with(|| Cache {
+            bearing: Bearing::new(self.settings.params.clone()),
             evaluated: None,
             equilibrium: None,
             angles: None,
@@ -166,8 +128,8 @@ impl ElementInstance {
 
     /// The model and the key of the current (δ, v, θ_s), with the model's evaluation
     /// dropped if it was made at another.
-    fn model_at_current_key(&mut self) -> (&mut Model, Key, Vector3<f64>, Vector3<f64>, f64) {
-        let (q, v, theta) = (displacement(&self.inputs), velocity(&self.inputs), self.shaft_angle());
+    fn model_at_current_key(&mut self, x: &Cx) -> (&mut Cache, Key, Vector3<f64>, Vector3<f64>, f64) {
+        let (q, v, theta) = (displacement(&x.io.value), velocity(&x.io.value), self.shaft_angle(x));
         let k = key(&q, &v, theta);
         let model = self.model();
         if model.evaluated.as_ref().is_some_and(|(held, _)| !crate::bits::same(held, &k)) {
@@ -177,15 +139,15 @@ impl ElementInstance {
     }
 
     /// θ_s now: θ0_s until initialization ends.
-    fn shaft_angle(&self) -> f64 {
-        match self.core.phase {
-            Phase::Instantiated | Phase::InitializationMode => self.params.theta0_s,
+    fn shaft_angle(&self, x: &Cx) -> f64 {
+        match x.phase {
+            Phase::Instantiated | Phase::InitializationMode => self.settings.params.theta0_s,
             _ => self.theta_s,
         }
     }
 
-    fn evaluated(&mut self) -> &mut Evaluated {
-        let (model, k, q, v, theta) = self.model_at_current_key();
+    fn evaluated(&mut self, x: &Cx) -> &mut Evaluated {
+        let (model, k, q, v, theta) = self.model_at_current_key(x);
         if model.evaluated.is_none() {
             let force = model.bearing.element_force(&q, &v, angles_at(&model.bearing, &mut model.angles, theta));
             model.evaluated = Some((k, Evaluated { force, derivatives: None, summary: None }));
@@ -197,8 +159,8 @@ impl ElementInstance {
     /// taken from these: `element_forces` computes them bit for bit as `element_force` does
     /// (a unit test of bearing::element holds it to that), so no output depends on the
     /// order of the calls.
-    fn derivatives(&mut self) -> &ElementForces {
-        let (model, k, q, v, theta) = self.model_at_current_key();
+    fn derivatives(&mut self, x: &Cx) -> &ElementForces {
+        let (model, k, q, v, theta) = self.model_at_current_key(x);
         if model.evaluated.as_ref().is_some_and(|(_, e)| e.derivatives.is_some()) {
             return model.evaluated.as_ref().and_then(|(_, e)| e.derivatives.as_ref()).expect("just checked");
         }
@@ -211,7 +173,7 @@ impl ElementInstance {
     /// The journal displacement at which the balls carry F_static at θ0_s
     /// ([`Bearing::equilibrium_under`]), solved once per set of parameters.
     fn static_equilibrium(&mut self) -> Result<Equilibrium, Refusal> {
-        let (load, theta0) = (Vector3::from(self.static_load), self.params.theta0_s);
+        let (load, theta0) = (Vector3::from(self.settings.static_load), self.settings.params.theta0_s);
         let model = self.model();
         if let Some(e) = model.equilibrium {
             return Ok(e);
@@ -220,14 +182,14 @@ impl ElementInstance {
         Ok(*model.equilibrium.insert(e))
     }
 
-    fn summary(&mut self) -> ContactSummary {
-        if let Some(s) = self.evaluated().summary {
+    fn summary(&mut self, x: &Cx) -> ContactSummary {
+        if let Some(s) = self.evaluated(x).summary {
             return s;
         }
-        let (q, theta) = (displacement(&self.inputs), self.shaft_angle());
+        let (q, theta) = (displacement(&x.io.value), self.shaft_angle(x));
         let model = self.model();
         let s = model.bearing.contact_summary(&q, angles_at(&model.bearing, &mut model.angles, theta));
-        self.evaluated().summary = Some(s);
+        self.evaluated(x).summary = Some(s);
         s
     }
 
@@ -276,23 +238,19 @@ impl ElementInstance {
         }
     }
 
-    fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
-        variable(lookup, vr, kind)
-    }
-
     /// dy/dt of output `r` along the inputs' rates and θ_s' = ω_s, exactly where it is
     /// known, else by a central difference along that trajectory.
-    fn output_derivative(&mut self, r: u32) -> f64 {
-        let omega = self.inputs[vr::OMEGA_S as usize];
+    fn derivative_of(&mut self, x: &Cx, r: u32) -> f64 {
+        let omega = x.io.value[vr::OMEGA_S as usize];
         match r {
             vr::THETA_S => return omega,
             vr::OMEGA_C => {
-                let rate = self.rates[vr::OMEGA_S as usize];
+                let rate = x.io.rate[vr::OMEGA_S as usize];
                 return self.bearing().cage_speed(rate);
             }
             _ => {}
         }
-        let (u, rates, theta) = (self.inputs, self.rates, self.shaft_angle());
+        let (u, rates, theta) = (x.io.value, x.io.rate, self.shaft_angle(x));
         let at = |bearing: &Bearing, dt: f64| {
             let mut shifted = u;
             for i in 0..INPUTS {
@@ -308,34 +266,34 @@ impl ElementInstance {
     /// Σ_k ∂y/∂u_k·s_k for the Real output `r` and the seed `s` over the inputs: exact for
     /// the forces, ω_c and θ_s; a central difference along `s` for the stiffness and
     /// damping outputs and Q_max.
-    fn directional_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
+    fn derivative_along(&mut self, x: &Cx, r: u32, seed: &[f64; INPUTS]) -> f64 {
         let dw = seed[vr::OMEGA_S as usize];
         match r {
-            vr::FB_X..=vr::FT_Z => self.force_derivatives(seed)[(r - vr::FB_X) as usize],
+            vr::FB_X..=vr::FT_Z => self.force_derivatives(x, seed)[(r - vr::FB_X) as usize],
             vr::THETA_S => 0.0,
             vr::OMEGA_C => self.bearing().cage_speed(dw),
-            _ => self.difference_derivative(r, seed),
+            _ => self.difference_derivative(x, r, seed),
         }
     }
 
     /// ∂F_b and ∂F_t along the seed, exact: K_t·dq, and K·dq + C·dv, in the order of their
     /// value references (F_b,x … F_t,z).
-    fn force_derivatives(&mut self, seed: &[f64; INPUTS]) -> [f64; 6] {
+    fn force_derivatives(&mut self, x: &Cx, seed: &[f64; INPUTS]) -> [f64; 6] {
         let (dq, dv) = (displacement(seed), velocity(seed));
-        let e = self.derivatives();
+        let e = self.derivatives(x);
         let (restoring, transmitted) = (e.restoring_stiffness * dq, e.stiffness * dq + e.damping.component_mul(&dv));
         [restoring.x, restoring.y, restoring.z, transmitted.x, transmitted.y, transmitted.z]
     }
 
     /// A central difference along the seed, for the outputs whose derivative is not
     /// closed-form (the stiffness and damping outputs, Q_max).
-    fn difference_derivative(&mut self, r: u32, seed: &[f64; INPUTS]) -> f64 {
+    fn difference_derivative(&mut self, x: &Cx, r: u32, seed: &[f64; INPUTS]) -> f64 {
         let size = (0..INPUTS).map(|i| seed[i].abs() / INPUT_SCALES[i]).fold(0.0, f64::max);
         if size == 0.0 {
             return 0.0;
         }
         let eps = DIFFERENCE_STEP / size;
-        let (u, theta) = (self.inputs, self.shaft_angle());
+        let (u, theta) = (x.io.value, self.shaft_angle(x));
         let at = |bearing: &Bearing, sign: f64| {
             let mut shifted = u;
             for i in 0..INPUTS {
@@ -345,135 +303,6 @@ impl ElementInstance {
         };
         let bearing = self.bearing();
         (at(bearing, 1.0) - at(bearing, -1.0)) / (2.0 * eps)
-    }
-
-    fn state(&self) -> ElementState {
-        ElementState {
-            phase: self.core.phase,
-            params: self.params.clone(),
-            static_load: self.static_load,
-            start_time: self.start_time,
-            stop_time: self.stop_time,
-            inputs: self.inputs,
-            rates: self.rates,
-            time: self.time,
-            theta_s: self.theta_s,
-            last_successful_time: self.core.last_successful_time,
-        }
-    }
-
-    /// A state that came from bytes must be one this FMU could have produced.
-    fn check_restorable(state: &ElementState) -> Result<(), Refusal> {
-        let bad = |what: &str| Err(refuse(format!("the FMU state is not valid: {what}")));
-        if state.phase == Phase::Fatal {
-            return bad("it was captured in the fatal state");
-        }
-        if let Err(e) = state.params.validate() {
-            return Err(refuse(format!("the FMU state is not valid: {e}")));
-        }
-        for (i, &x) in state.static_load.iter().enumerate() {
-            let v = lookup(vr::F_STATIC_X + i as u32).expect("F_static is in the table");
-            check_settable(Phase::Instantiated, v, x)
-                .map_err(|e| refuse(format!("the FMU state is not valid: {}", e.message)))?;
-        }
-        let finite = state.inputs.iter().chain(&state.rates).all(|x| x.is_finite())
-            && [state.start_time, state.time, state.theta_s, state.last_successful_time].iter().all(|x| x.is_finite());
-        if !finite {
-            return bad("non-finite inputs, time or angle");
-        }
-        Ok(())
-    }
-}
-
-/// The inputs of the element's table, in value-reference order.
-fn lookup_inputs() -> impl Iterator<Item = &'static VariableInfo> {
-    (0..INPUTS as u32).filter_map(lookup).filter(|v| v.causality == Causality::Input)
-}
-
-impl Variables for ElementInstance {
-    fn table() -> fn(u32) -> Option<&'static VariableInfo> {
-        lookup
-    }
-
-    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
-        // Only a parameter is looked up by name: an exchange's outputs go straight on.
-        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.params.get(v.name)).flatten() {
-            return Ok(value);
-        }
-        let r = v.vr;
-        if (r as usize) < INPUTS {
-            return Ok(self.inputs[r as usize]);
-        }
-        if let Some(value) = Self::force_output(&self.evaluated().force, r) {
-            return Ok(value);
-        }
-        if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
-            let d = self.derivatives();
-            return Ok(Self::stiffness_output(d, r).expect("a stiffness output"));
-        }
-        Ok(match r {
-            vr::F_STATIC_X..=vr::F_STATIC_Z => self.static_load[(r - vr::F_STATIC_X) as usize],
-            vr::DELTA_STATIC_X..=vr::DELTA_STATIC_Z => {
-                self.static_equilibrium()?.displacement[(r - vr::DELTA_STATIC_X) as usize]
-            }
-            vr::THETA_S => self.shaft_angle(),
-            vr::OMEGA_C => {
-                let omega = self.inputs[vr::OMEGA_S as usize];
-                self.bearing().cage_speed(omega)
-            }
-            vr::Q_MAX => self.summary().max_load,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
-        })
-    }
-
-    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.params.get(v.name)).flatten() {
-            return Ok(value as i32);
-        }
-        Ok(match v.vr {
-            vr::N_LOADED_1 => self.summary().loaded_balls[0] as i32,
-            vr::N_LOADED_2 => self.summary().loaded_balls[1] as i32,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
-        })
-    }
-
-    /// Sets inputs and parameters; all or nothing.
-    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)> + Clone, kind: Kind) -> Outcome {
-        let (mut inputs, mut rates) = (self.inputs, self.rates);
-        // Setting an input's value resets its derivative.
-        let apply = |r: u32, value| (inputs[r as usize], rates[r as usize]) = (value, 0.0);
-        if inputs_only(lookup, self.core.phase, kind, pairs.clone(), apply)? {
-            (self.inputs, self.rates) = (inputs, rates);
-            Ok(Status::Ok)
-        } else {
-            self.set_with_parameters(pairs, kind)
-        }
-    }
-}
-
-impl ElementInstance {
-    /// [`Variables::set_values`] of a batch that sets parameters.
-    #[cold]
-    fn set_with_parameters(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
-        let (mut inputs, mut rates) = (self.inputs, self.rates);
-        let (mut params, mut static_load) = (self.params.clone(), self.static_load);
-        for (r, value) in pairs {
-            let v = Self::variable(r, kind)?;
-            check_settable(self.core.phase, v, value)?;
-            if v.causality == Causality::Input {
-                (inputs[r as usize], rates[r as usize]) = (value, 0.0);
-            } else if (vr::F_STATIC_X..=vr::F_STATIC_Z).contains(&r) {
-                static_load[(r - vr::F_STATIC_X) as usize] = value;
-            } else {
-                let known = params.set(v.name, value);
-                debug_assert!(known, "every parameter of the element is a bearing parameter");
-                physics_refuses(&params, v.name)?;
-            }
-        }
-        self.model = None;
-        (self.params, self.static_load) = (params, static_load);
-        (self.inputs, self.rates) = (inputs, rates);
-        Ok(Status::Ok)
     }
 }
 
@@ -503,226 +332,221 @@ fn not_an_unknown(v: &VariableInfo) -> Refusal {
     refuse(format!("vUnknown_ref {} ({}) is not an output: the unknowns are the Real outputs", v.vr, v.name))
 }
 
-impl FmuInstance for ElementInstance {
-    #[cfg(feature = "panic-injection")]
-    fn inject_panic(&mut self) {
-        self.panic_in_next_step = true;
+impl Element {
+    /// The value of a Real variable that is not an input.
+    fn real(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
+        // Only a parameter is looked up by name: an exchange's outputs go straight on.
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.settings.params.get(v.name)).flatten() {
+            return Ok(value);
+        }
+        let r = v.vr;
+        if let Some(value) = Self::force_output(&self.evaluated(x).force, r) {
+            return Ok(value);
+        }
+        if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
+            let d = self.derivatives(x);
+            return Ok(Self::stiffness_output(d, r).expect("a stiffness output"));
+        }
+        Ok(match r {
+            vr::F_STATIC_X..=vr::F_STATIC_Z => self.settings.static_load[(r - vr::F_STATIC_X) as usize],
+            vr::DELTA_STATIC_X..=vr::DELTA_STATIC_Z => {
+                self.static_equilibrium()?.displacement[(r - vr::DELTA_STATIC_X) as usize]
+            }
+            vr::THETA_S => self.shaft_angle(x),
+            vr::OMEGA_C => {
+                let omega = x.io.value[vr::OMEGA_S as usize];
+                self.bearing().cage_speed(omega)
+            }
+            vr::Q_MAX => self.summary(x).max_load,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
+        })
     }
+}
 
+impl Model for Element {
+    const NAME: &'static str = "sabb_element";
+    const GUID: &'static str = GUID;
+    const CREATED: &'static str = "fmi2Instantiate: force element created (co-simulation)";
     /// The element has no integrator: a tolerance is accepted and has no effect.
-    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
-        self.call("fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |s| {
-            check_experiment(tolerance, start, stop, 1e-7)?;
-            (s.start_time, s.stop_time, s.time) = (start, stop, start);
-            Ok(Status::Ok)
+    const TOLERANCE_FALLBACK: Option<f64> = None;
+
+    type Inputs = ElementInputs;
+    type Settings = ElementSettings;
+    type Payload = ElementPayload;
+
+    fn variables() -> &'static [VariableInfo] {
+        VARIABLES
+    }
+
+    fn lookup(vr: u32) -> Option<&'static VariableInfo> {
+        lookup(vr)
+    }
+
+    fn zero_inputs() -> ElementInputs {
+        [0.0; INPUTS]
+    }
+
+    fn new() -> Self {
+        let settings = ElementSettings::default();
+        Self { theta_s: settings.params.theta0_s, settings, time: 0.0, model: None }
+    }
+
+    fn settings(&self) -> &ElementSettings {
+        &self.settings
+    }
+
+    fn set_parameter(settings: &mut ElementSettings, v: &VariableInfo, value: f64) -> Result<(), Refusal> {
+        let r = v.vr;
+        if (vr::F_STATIC_X..=vr::F_STATIC_Z).contains(&r) {
+            settings.static_load[(r - vr::F_STATIC_X) as usize] = value;
+            return Ok(());
+        }
+        let known = settings.params.set(v.name, value);
+        debug_assert!(known, "every parameter of the element is a bearing parameter");
+        physics_refuses(&settings.params, v.name)
+    }
+
+    #[inline]
+    fn take(&mut self, _: &Cx, _: &Io<ElementInputs>, settings: Option<ElementSettings>) {
+        if let Some(settings) = settings {
+            self.settings = settings;
+            self.model = None;
+        }
+    }
+
+    fn set_experiment(&mut self, experiment: &Experiment) {
+        self.time = experiment.start;
+    }
+
+    fn enter_initialization(&mut self) {}
+
+    fn initialize(&mut self, x: &Cx) -> Result<(), Refusal> {
+        self.settings.params.validate().map_err(|e| refuse(format!("cannot initialize: {e}")))?;
+        // Built now, so that no exchange allocates.
+        self.bearing();
+        // A static load asked for is solved now, and refused now if it has no equilibrium
+        // (with none, delta_static is solved when read: 0 without clearance or waviness).
+        if self.settings.static_load != [0.0; 3] {
+            self.static_equilibrium().map_err(|e| refuse(format!("cannot initialize: {}", e.message)))?;
+        }
+        self.theta_s = self.settings.params.theta0_s;
+        self.time = x.experiment.start;
+        Ok(())
+    }
+
+    fn time(&self, _: &Cx) -> f64 {
+        self.time
+    }
+
+    fn step(&mut self, x: &Cx, h: f64, t_end: f64) -> Result<ElementInputs, Refusal> {
+        // θ_s' = ω_s(t), linear over the step: exact.
+        let (omega, rate) = (x.io.value[vr::OMEGA_S as usize], x.io.rate[vr::OMEGA_S as usize]);
+        let theta = self.theta_s + h * (omega + 0.5 * rate * h);
+        let mut inputs = x.io.value;
+        for i in 0..INPUTS {
+            inputs[i] += x.io.rate[i] * h;
+        }
+        if !(theta.is_finite() && inputs.iter().all(|x| x.is_finite())) {
+            return Err(refuse(format!("the step to t = {t_end} makes theta_s or an input non-finite")));
+        }
+        (self.theta_s, self.time) = (theta, t_end);
+        Ok(inputs)
+    }
+
+    fn real_value(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
+        self.real(x, v)
+    }
+
+    fn integer_value(&mut self, x: &Cx, v: &VariableInfo) -> Result<i32, Refusal> {
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.settings.params.get(v.name)).flatten() {
+            return Ok(value as i32);
+        }
+        Ok(match v.vr {
+            vr::N_LOADED_1 => self.summary(x).loaded_balls[0] as i32,
+            vr::N_LOADED_2 => self.summary(x).loaded_balls[1] as i32,
+            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
         })
     }
 
-    fn enter_initialization_mode(&mut self) -> Status {
-        self.call("fmi2EnterInitializationMode", mask::ENTER_INITIALIZATION_MODE, |s| {
-            s.core.phase = Phase::InitializationMode;
-            Ok(Status::Ok)
-        })
+    fn output_derivative(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
+        Ok(self.derivative_of(x, v.vr))
     }
 
-    fn exit_initialization_mode(&mut self) -> Status {
-        self.call("fmi2ExitInitializationMode", mask::EXIT_INITIALIZATION_MODE, |s| {
-            s.params.validate().map_err(|e| refuse(format!("cannot initialize: {e}")))?;
-            // Built now, so that no exchange allocates.
-            s.bearing();
-            // A static load asked for is solved now, and refused now if it has no equilibrium
-            // (with none, delta_static is solved when read: 0 without clearance or waviness).
-            if s.static_load != [0.0; 3] {
-                s.static_equilibrium().map_err(|e| refuse(format!("cannot initialize: {}", e.message)))?;
+    fn directional_derivative(
+        &mut self,
+        x: &Cx,
+        unknown: &[u32],
+        known: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Outcome {
+        let mut direction = [0.0; INPUTS];
+        for (&r, &ds) in known.iter().zip(seed) {
+            let v = variable(lookup, r, Kind::Real)?;
+            if v.causality != Causality::Input || !ds.is_finite() {
+                return Err(not_a_known(v, ds));
             }
-            s.theta_s = s.params.theta0_s;
-            s.time = s.start_time;
-            s.core.phase = Phase::StepComplete;
-            s.core.last_successful_time = s.start_time;
-            s.core.last_step_status = Status::Ok;
-            Ok(Status::Ok)
-        })
-    }
-
-    fn reset(&mut self) -> Status {
-        self.call("fmi2Reset", mask::RESET, |s| {
-            s.core.phase = Phase::Instantiated;
-            s.params = BearingParams::default();
-            s.static_load = Self::start_static_load();
-            s.theta_s = s.params.theta0_s;
-            (s.start_time, s.stop_time, s.time) = (0.0, None, 0.0);
-            (s.inputs, s.rates) = (Self::start_inputs(), [0.0; INPUTS]);
-            s.model = None;
-            s.core.last_successful_time = 0.0;
-            s.core.last_step_status = Status::Ok;
-            s.core.log_event("fmi2Reset: back to the instantiated state with start values");
-            Ok(Status::Ok)
-        })
-    }
-
-    fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
-        self.call("fmi2SetRealInputDerivatives", mask::SET_INPUT_DERIVATIVES, |s| {
-            let mut rates = s.rates;
-            for i in 0..vrs.len() {
-                let v = Self::variable(vrs[i], Kind::Real)?;
-                check_input_derivative(v, orders[i], values[i])?;
-                rates[v.vr as usize] = values[i];
+            direction[r as usize] += ds;
+        }
+        for &r in unknown {
+            let v = variable(lookup, r, Kind::Real)?;
+            if v.causality != Causality::Output {
+                return Err(not_an_unknown(v));
             }
-            s.rates = rates;
-            Ok(Status::Ok)
-        })
-    }
-
-    fn get_real_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> Status {
-        self.call("fmi2GetRealOutputDerivatives", mask::GET_OUTPUT_DERIVATIVES, |s| {
-            for i in 0..vrs.len() {
-                let v = Self::variable(vrs[i], Kind::Real)?;
-                check_output_derivative(v, orders[i])?;
-                values[i] = s.output_derivative(v.vr);
-            }
-            Ok(Status::Ok)
-        })
-    }
-
-    fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64]) -> Status {
-        self.call("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |s| {
-            let mut direction = [0.0; INPUTS];
-            for (&r, &ds) in known.iter().zip(seed) {
-                let v = Self::variable(r, Kind::Real)?;
-                if v.causality != Causality::Input || !ds.is_finite() {
-                    return Err(not_a_known(v, ds));
+        }
+        // The forces' derivatives from one product of the derivatives with the seed,
+        // for every force asked for.
+        let mut forces = None;
+        for (i, &r) in unknown.iter().enumerate() {
+            out[i] = match r {
+                vr::FB_X..=vr::FT_Z => {
+                    forces.get_or_insert_with(|| self.force_derivatives(x, &direction))[(r - vr::FB_X) as usize]
                 }
-                direction[r as usize] += ds;
-            }
-            for &r in unknown {
-                let v = Self::variable(r, Kind::Real)?;
-                if v.causality != Causality::Output {
-                    return Err(not_an_unknown(v));
-                }
-            }
-            // The forces' derivatives from one product of the derivatives with the seed,
-            // for every force asked for.
-            let mut forces = None;
-            for (i, &r) in unknown.iter().enumerate() {
-                out[i] = match r {
-                    vr::FB_X..=vr::FT_Z => {
-                        forces.get_or_insert_with(|| s.force_derivatives(&direction))[(r - vr::FB_X) as usize]
-                    }
-                    _ => s.directional_derivative(r, &direction),
-                };
-            }
-            Ok(Status::Ok)
-        })
-    }
-
-    fn do_step(&mut self, tc: f64, h: f64) -> Status {
-        self.call("fmi2DoStep", mask::DO_STEP, |s| {
-            #[cfg(feature = "panic-injection")]
-            if std::mem::take(&mut s.panic_in_next_step) {
-                panic!("panic injected by the test suite");
-            }
-            let t_end = check_step(s.time, tc, h, s.stop_time)?;
-            // θ_s' = ω_s(t), linear over the step: exact.
-            let (omega, rate) = (s.inputs[vr::OMEGA_S as usize], s.rates[vr::OMEGA_S as usize]);
-            let theta = s.theta_s + h * (omega + 0.5 * rate * h);
-            let mut inputs = s.inputs;
-            for i in 0..INPUTS {
-                inputs[i] += s.rates[i] * h;
-            }
-            if !(theta.is_finite() && inputs.iter().all(|x| x.is_finite())) {
-                return Err(refuse(format!("the step to t = {t_end} makes theta_s or an input non-finite")));
-            }
-            (s.theta_s, s.inputs, s.time) = (theta, inputs, t_end);
-            s.core.last_successful_time = t_end;
-            s.core.last_step_status = Status::Ok;
-            Ok(Status::Ok)
-        })
-    }
-
-    fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
-        guarded_with(self, "fmi2GetFMUstate", mask::FMU_STATE, |s| Ok(Box::new(s.state()) as SavedState))
-    }
-
-    fn set_fmu_state(&mut self, state: &SavedState) -> Status {
-        self.call("fmi2SetFMUstate", mask::FMU_STATE, |s| {
-            let Some(state) = state.as_any().downcast_ref::<ElementState>() else {
-                return Err(refuse("the FMU state is not one of sabb_element's"));
+                _ => self.derivative_along(x, r, &direction),
             };
-            Self::check_restorable(state)?;
-            if s.params != state.params || s.static_load != state.static_load {
-                s.model = None;
-            }
-            s.core.phase = state.phase;
-            (s.params, s.static_load) = (state.params.clone(), state.static_load);
-            (s.start_time, s.stop_time) = (state.start_time, state.stop_time);
-            (s.inputs, s.rates) = (state.inputs, state.rates);
-            (s.time, s.theta_s) = (state.time, state.theta_s);
-            s.core.last_successful_time = state.last_successful_time;
-            s.core.last_step_status = Status::Ok;
-            Ok(Status::Ok)
-        })
-    }
-
-    fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status> {
-        guarded_with(self, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
-            let state = ElementState::deserialize(bytes).map_err(refuse)?;
-            Self::check_restorable(&state)?;
-            Ok(Box::new(state) as SavedState)
-        })
-    }
-}
-
-impl Snapshot for ElementState {
-    fn serialize(&self) -> Vec<u8> {
-        ElementState::serialize(self)
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-}
-
-impl ElementState {
-    /// The serialized form: the payload below inside the common frame (state.rs).
-    pub fn serialize(&self) -> Vec<u8> {
-        let mut e = Encoder(Vec::with_capacity(512));
-        e.u8(self.phase as u8);
-        encode_params(&mut e, &self.params, VARIABLES);
-        self.static_load.iter().for_each(|x| e.f64(*x));
-        e.f64(self.start_time);
-        e.optional(self.stop_time);
-        self.inputs.iter().chain(&self.rates).for_each(|x| e.f64(*x));
-        for x in [self.time, self.theta_s, self.last_successful_time] {
-            e.f64(x);
         }
-        frame(GUID, &e.0)
+        Ok(Status::Ok)
     }
 
-    pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
-        let mut d = Decoder { bytes: unframe(GUID, bytes)? };
-        let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
-        let params = decode_params(&mut d, VARIABLES)?;
+    fn save(&self) -> ElementPayload {
+        ElementPayload { time: self.time, theta_s: self.theta_s }
+    }
+
+    fn check_restorable(settings: &ElementSettings, payload: &ElementPayload) -> Result<(), Refusal> {
+        if let Err(e) = settings.params.validate() {
+            return Err(refuse(format!("the FMU state is not valid: {e}")));
+        }
+        for (i, &x) in settings.static_load.iter().enumerate() {
+            let v = lookup(vr::F_STATIC_X + i as u32).expect("F_static is in the table");
+            check_settable(Phase::Instantiated, v, x)
+                .map_err(|e| refuse(format!("the FMU state is not valid: {}", e.message)))?;
+        }
+        if !(payload.time.is_finite() && payload.theta_s.is_finite()) {
+            return Err(refuse("the FMU state is not valid: non-finite time or angle"));
+        }
+        Ok(())
+    }
+
+    fn restore(&mut self, settings: &ElementSettings, payload: &ElementPayload) -> Result<(), Refusal> {
+        if self.settings != *settings {
+            self.model = None;
+        }
+        self.settings = settings.clone();
+        (self.time, self.theta_s) = (payload.time, payload.theta_s);
+        Ok(())
+    }
+
+    fn encode(settings: &ElementSettings, payload: &ElementPayload, e: &mut Encoder) {
+        encode_params(e, &settings.params, VARIABLES);
+        settings.static_load.iter().for_each(|x| e.f64(*x));
+        e.f64(payload.time);
+        e.f64(payload.theta_s);
+    }
+
+    fn decode(d: &mut Decoder) -> Result<(ElementSettings, ElementPayload), DecodeError> {
+        let params = decode_params(d, VARIABLES)?;
         let static_load = [d.f64()?, d.f64()?, d.f64()?];
-        let (start_time, stop_time) = (d.f64()?, d.optional()?);
-        let (mut inputs, mut rates) = ([0.0; INPUTS], [0.0; INPUTS]);
-        for x in inputs.iter_mut().chain(rates.iter_mut()) {
-            *x = d.f64()?;
-        }
-        let (time, theta_s, last_successful_time) = (d.f64()?, d.f64()?, d.f64()?);
-        if !d.bytes.is_empty() {
-            return Err("the serialized state has trailing bytes");
-        }
-        Ok(Self {
-            phase,
-            params,
-            static_load,
-            start_time,
-            stop_time,
-            inputs,
-            rates,
-            time,
-            theta_s,
-            last_successful_time,
-        })
+        let payload = ElementPayload { time: d.f64()?, theta_s: d.f64()? };
+        Ok((ElementSettings { params, static_load }, payload))
     }
 }

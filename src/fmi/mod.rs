@@ -3,11 +3,12 @@
 //! the model.
 //!
 //! - [`variables`]: the variable tables (generated from modelDescription/*.toml);
-//! - [`core`]: what both FMUs share — state machine, statuses, logging, argument
-//!   checks, and [`FmuInstance`], the interface the ABI drives;
-//! - [`instance`]: one sabb instance (the shaft on its bearing, integrated in time), and
-//!   [`sabb_state`], its configuration and FMU state;
-//! - [`element`]: one sabb_element instance (the force element);
+//! - [`core`]: the state machine, statuses, logging and argument checks, and
+//!   [`FmuInstance`], the interface the ABI drives;
+//! - [`driver`]: the one FMU driver, [`driver::Driver`], which implements
+//!   [`FmuInstance`] for any [`driver::Model`]: everything the standard defines;
+//! - [`sabb`]: sabb.fmu's model (the shaft on its bearing, integrated in time);
+//! - [`element`]: sabb_element.fmu's model (the force element);
 //! - [`state`]: the serialized, checksummed frame of both FMUs' states;
 //! - [`abi`]: the exported `extern "C"` functions, thin wrappers over [`FmuInstance`],
 //!   each checked against its fmi-sys typedef; tests that link the crate in call them
@@ -16,9 +17,9 @@
 #[allow(unsafe_code)]
 pub mod abi;
 pub mod core;
+pub mod driver;
 pub mod element;
-pub mod instance;
-pub mod sabb_state;
+pub mod sabb;
 pub mod state;
 pub mod variables;
 

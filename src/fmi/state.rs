@@ -1,5 +1,5 @@
 //! The serialized form of FMU states, shared by both FMUs (each writes its own payload:
-//! sabb's in `sabb_state.rs`, the element's in `element.rs`).
+//! sabb's in `sabb/config.rs`, the element's in `element.rs`, after the driver's part).
 //!
 //! The serialized layout is versioned, pointer-free and little-endian:
 //!
@@ -26,7 +26,7 @@ const MAGIC: &[u8; 8] = b"SABBFMU2";
 /// Bump when the payload layout changes. (The bearing parameters' part follows each
 /// FMU's variable table, so a new parameter needs no bump: a blob of the old table
 /// comes with the old GUID and is refused by that.)
-pub const LAYOUT_VERSION: u32 = 5;
+pub const LAYOUT_VERSION: u32 = 6;
 
 /// The bearing parameters among the parameters of `table`, in its order: the part of
 /// both FMUs' states that holds them, so that a parameter added to the table is saved
@@ -57,7 +57,7 @@ pub(crate) fn decode_params(d: &mut Decoder, table: &'static [VariableInfo]) -> 
     Ok(p)
 }
 
-pub(crate) struct Encoder(pub(crate) Vec<u8>);
+pub struct Encoder(pub(crate) Vec<u8>);
 
 impl Encoder {
     pub(crate) fn f64(&mut self, v: f64) {
@@ -156,7 +156,7 @@ pub(crate) fn unframe<'a>(guid: &str, bytes: &'a [u8]) -> Result<&'a [u8], Decod
 /// Why a serialized state was refused.
 pub type DecodeError = &'static str;
 
-pub(crate) struct Decoder<'a> {
+pub struct Decoder<'a> {
     pub(crate) bytes: &'a [u8],
 }
 

@@ -1,0 +1,486 @@
+//! The one FMU driver: everything the FMI 2.0 standard defines, written once for every
+//! FMU of this crate (the shape of the Reference FMUs' shared `fmi2Functions.c` over
+//! their `model.h`). A [`Model`] says only what is its own: its parameters, how it
+//! initializes, steps and saves itself, and its outputs and their derivatives.
+//!
+//! The driver owns the phase and its masks ([`Core`]), the experiment, the inputs and
+//! their rates, the all-or-nothing commit of a set call, FMU-state capture, restore and
+//! serialization, and the argument checks.
+
+use std::fmt::Debug;
+
+use super::core::{
+    check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
+    guarded_with, inputs_only, mask, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal,
+    SavedState, Snapshot, Status, Variables,
+};
+use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
+use super::variables::{Causality, Kind, VariableInfo};
+
+/// What fmi2SetupExperiment set.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Experiment {
+    /// The tolerance the master defined (after [`check_experiment`]), if any.
+    pub tolerance: Option<f64>,
+    pub start: f64,
+    pub stop: Option<f64>,
+}
+
+/// The inputs' values and their rates (fmi2SetRealInputDerivatives), both indexed by
+/// value reference: a model's inputs are its value references 0 to N − 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Io<I> {
+    pub value: I,
+    pub rate: I,
+}
+
+/// What a model sees of the driver when it is called: the phase, the experiment, the
+/// inputs, and the core to log through.
+pub struct Context<'a, I> {
+    pub core: &'a Core,
+    pub phase: Phase,
+    pub experiment: &'a Experiment,
+    pub io: &'a Io<I>,
+}
+
+/// One FMU's own part. Safe Rust; a refusal names the variable, the value and what is
+/// allowed, and leaves the model as it was.
+pub trait Model: Sized + 'static {
+    /// The FMU's name in messages.
+    const NAME: &'static str;
+    const GUID: &'static str;
+    /// What fmi2Instantiate logs.
+    const CREATED: &'static str;
+    /// The tolerance used for one ≤ 0 given to fmi2SetupExperiment; `None` when the model
+    /// has no use for a tolerance (accepted silently).
+    const TOLERANCE_FALLBACK: Option<f64>;
+
+    /// The inputs, `[f64; N]` for N inputs at value references 0 … N − 1.
+    type Inputs: Copy + PartialEq + Debug + AsRef<[f64]> + AsMut<[f64]>;
+    /// The parameters and settings, fixed after initialization.
+    type Settings: Clone + PartialEq + Debug;
+    /// The model's part of an FMU state besides its settings.
+    type Payload: Clone + PartialEq + Debug;
+
+    fn variables() -> &'static [VariableInfo];
+    fn lookup(vr: u32) -> Option<&'static VariableInfo>;
+    /// Inputs all zero, the shape of [`Model::Inputs`].
+    fn zero_inputs() -> Self::Inputs;
+
+    /// The model at its start values.
+    fn new() -> Self;
+    fn settings(&self) -> &Self::Settings;
+    /// Sets parameter `v` (checked against its range) in `settings`, or refuses a value
+    /// the physics cannot take.
+    fn set_parameter(settings: &mut Self::Settings, v: &VariableInfo, value: f64) -> Result<(), Refusal>;
+    /// Takes what a checked set call changed: the settings if it set a parameter, and the
+    /// inputs, which were `before` and are now `x.io`.
+    fn take(&mut self, x: &Context<Self::Inputs>, before: &Io<Self::Inputs>, settings: Option<Self::Settings>);
+
+    /// fmi2SetupExperiment set a new experiment.
+    fn set_experiment(&mut self, experiment: &Experiment);
+    /// fmi2EnterInitializationMode.
+    fn enter_initialization(&mut self);
+    /// fmi2ExitInitializationMode: everything the first exchange needs is made now.
+    fn initialize(&mut self, x: &Context<Self::Inputs>) -> Result<(), Refusal>;
+    /// The model's time.
+    fn time(&self, x: &Context<Self::Inputs>) -> f64;
+    /// Advances by `h` (fmi2DoStep's communicationStepSize), from the model's time to
+    /// `t_end`, with the inputs along their rates, and returns the inputs at `t_end`. A
+    /// refusal with [`Status::Discard`] is a step that failed and left the model where it was.
+    fn step(&mut self, x: &Context<Self::Inputs>, h: f64, t_end: f64) -> Result<Self::Inputs, Refusal>;
+
+    /// The value of a Real variable that is not an input.
+    fn real_value(&mut self, x: &Context<Self::Inputs>, v: &VariableInfo) -> Result<f64, Refusal>;
+    /// The value of an Integer variable.
+    fn integer_value(&mut self, x: &Context<Self::Inputs>, v: &VariableInfo) -> Result<i32, Refusal>;
+    /// dy/dt of the output `v` (checked to be one), order 1.
+    fn output_derivative(&mut self, x: &Context<Self::Inputs>, v: &VariableInfo) -> Result<f64, Refusal>;
+    /// fmi2GetDirectionalDerivative, arguments as given (the lengths match).
+    fn directional_derivative(
+        &mut self,
+        _: &Context<Self::Inputs>,
+        _unknown: &[u32],
+        _known: &[u32],
+        _seed: &[f64],
+        _out: &mut [f64],
+    ) -> Outcome {
+        Err(refuse("not provided (providesDirectionalDerivative = false)"))
+    }
+
+    /// The payload of an FMU state.
+    fn save(&self) -> Self::Payload;
+    /// Whether settings and a payload that came from bytes are ones this FMU could have made.
+    fn check_restorable(settings: &Self::Settings, payload: &Self::Payload) -> Result<(), Refusal>;
+    /// Takes back a saved state (checked); all or nothing.
+    fn restore(&mut self, settings: &Self::Settings, payload: &Self::Payload) -> Result<(), Refusal>;
+    fn encode(settings: &Self::Settings, payload: &Self::Payload, e: &mut Encoder);
+    fn decode(d: &mut Decoder) -> Result<(Self::Settings, Self::Payload), DecodeError>;
+}
+
+/// One instance of the FMU of model `M`.
+pub struct Driver<M: Model> {
+    core: Core,
+    experiment: Experiment,
+    io: Io<M::Inputs>,
+    model: M,
+    #[cfg(feature = "panic-injection")]
+    panic_in_next_step: bool,
+}
+
+/// An FMU state of model `M`, as fmi2GetFMUstate captures it.
+pub struct Saved<M: Model> {
+    pub phase: Phase,
+    pub experiment: Experiment,
+    pub io: Io<M::Inputs>,
+    pub last_successful_time: f64,
+    pub settings: M::Settings,
+    pub payload: M::Payload,
+}
+
+impl<M: Model> HasCore for Driver<M> {
+    fn core(&mut self) -> &mut Core {
+        &mut self.core
+    }
+}
+
+/// The inputs at their start values.
+fn start_inputs<M: Model>() -> Io<M::Inputs> {
+    let mut value = M::zero_inputs();
+    for (i, u) in value.as_mut().iter_mut().enumerate() {
+        *u = M::lookup(i as u32).and_then(|v| v.start).unwrap_or(0.0);
+    }
+    Io { value, rate: M::zero_inputs() }
+}
+
+impl<M: Model> Driver<M> {
+    pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
+        let driver = Self {
+            core: Core::new(name, logger, logging_on),
+            experiment: Experiment::default(),
+            io: start_inputs::<M>(),
+            model: M::new(),
+            #[cfg(feature = "panic-injection")]
+            panic_in_next_step: false,
+        };
+        driver.core.log_event(M::CREATED);
+        driver
+    }
+
+    pub fn name(&self) -> &str {
+        self.core.name()
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.core.phase
+    }
+
+    /// The model and what it sees of the driver.
+    fn split(&mut self) -> (&mut M, Context<'_, M::Inputs>) {
+        let x = Context { core: &self.core, phase: self.core.phase, experiment: &self.experiment, io: &self.io };
+        (&mut self.model, x)
+    }
+
+    pub fn time(&mut self) -> f64 {
+        let (model, x) = self.split();
+        model.time(&x)
+    }
+
+    fn call(&mut self, function: &str, allowed: u32, body: impl FnOnce(&mut Self) -> Outcome) -> Status {
+        guarded(self, function, allowed, body)
+    }
+
+    fn variable(vr: u32, kind: Kind) -> Result<&'static VariableInfo, Refusal> {
+        variable(M::lookup, vr, kind)
+    }
+
+    /// Commits a checked batch: the inputs, and the settings if it set a parameter.
+    fn take(&mut self, io: Io<M::Inputs>, settings: Option<M::Settings>) {
+        let before = std::mem::replace(&mut self.io, io);
+        let (model, x) = self.split();
+        model.take(&x, &before, settings);
+    }
+
+    /// [`Variables::set_values`] of a batch that sets parameters.
+    #[cold]
+    fn set_with_parameters(&mut self, pairs: impl Iterator<Item = (u32, f64)>, kind: Kind) -> Outcome {
+        let mut io = self.io;
+        let mut settings = self.model.settings().clone();
+        for (r, value) in pairs {
+            let v = Self::variable(r, kind)?;
+            check_settable(self.core.phase, v, value)?;
+            if v.causality == Causality::Input {
+                set_input(&mut io, r, value);
+            } else {
+                M::set_parameter(&mut settings, v, value)?;
+            }
+        }
+        self.take(io, Some(settings));
+        Ok(Status::Ok)
+    }
+
+    /// A state that came from bytes must be one this FMU could have produced.
+    fn check_restorable(state: &Saved<M>) -> Result<(), Refusal> {
+        let bad = |what: &str| Err(refuse(format!("the FMU state is not valid: {what}")));
+        if state.phase == Phase::Fatal {
+            return bad("it was captured in the fatal state");
+        }
+        let io = &state.io;
+        let e = &state.experiment;
+        let finite = io.value.as_ref().iter().chain(io.rate.as_ref()).all(|x| x.is_finite())
+            && state.last_successful_time.is_finite()
+            && e.start.is_finite()
+            && e.stop.is_none_or(f64::is_finite)
+            && e.tolerance.is_none_or(f64::is_finite);
+        if !finite {
+            return bad("non-finite inputs, experiment or time");
+        }
+        M::check_restorable(&state.settings, &state.payload)
+    }
+}
+
+/// Sets input `r` (checked) to `value`; setting an input's value resets its derivative.
+#[inline]
+fn set_input<I: AsMut<[f64]>>(io: &mut Io<I>, r: u32, value: f64) {
+    io.value.as_mut()[r as usize] = value;
+    io.rate.as_mut()[r as usize] = 0.0;
+}
+
+impl<M: Model> Variables for Driver<M> {
+    fn table() -> fn(u32) -> Option<&'static VariableInfo> {
+        M::lookup
+    }
+
+    #[inline]
+    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
+        if v.causality == Causality::Input {
+            return Ok(self.io.value.as_ref()[v.vr as usize]);
+        }
+        let (model, x) = self.split();
+        model.real_value(&x, v)
+    }
+
+    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
+        let (model, x) = self.split();
+        model.integer_value(&x, v)
+    }
+
+    /// Sets inputs and parameters; all or nothing.
+    #[inline]
+    fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)> + Clone, kind: Kind) -> Outcome {
+        let mut io = self.io;
+        if inputs_only(M::lookup, self.core.phase, kind, pairs.clone(), |r, value| set_input(&mut io, r, value))? {
+            self.take(io, None);
+            Ok(Status::Ok)
+        } else {
+            self.set_with_parameters(pairs, kind)
+        }
+    }
+}
+
+impl<M: Model> FmuInstance for Driver<M> {
+    #[cfg(feature = "panic-injection")]
+    fn inject_panic(&mut self) {
+        self.panic_in_next_step = true;
+    }
+
+    /// A tolerance outside [1e-12, 0.1] (or ≤ 0) is replaced, with fmi2Warning, by a
+    /// model that uses one.
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+        self.call("fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |s| {
+            let fallback = M::TOLERANCE_FALLBACK.unwrap_or(1e-7);
+            let (tolerance, warning) = check_experiment(tolerance, start, stop, fallback)?;
+            s.experiment = Experiment { tolerance, start, stop };
+            s.model.set_experiment(&s.experiment);
+            match warning.filter(|_| M::TOLERANCE_FALLBACK.is_some()) {
+                Some(message) => {
+                    s.core.log(Status::Warning, &message);
+                    Ok(Status::Warning)
+                }
+                None => Ok(Status::Ok),
+            }
+        })
+    }
+
+    fn enter_initialization_mode(&mut self) -> Status {
+        self.call("fmi2EnterInitializationMode", mask::ENTER_INITIALIZATION_MODE, |s| {
+            s.core.phase = Phase::InitializationMode;
+            s.model.enter_initialization();
+            Ok(Status::Ok)
+        })
+    }
+
+    fn exit_initialization_mode(&mut self) -> Status {
+        self.call("fmi2ExitInitializationMode", mask::EXIT_INITIALIZATION_MODE, |s| {
+            let (model, x) = s.split();
+            model.initialize(&x)?;
+            s.core.phase = Phase::StepComplete;
+            s.core.last_successful_time = s.experiment.start;
+            s.core.last_step_status = Status::Ok;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn reset(&mut self) -> Status {
+        self.call("fmi2Reset", mask::RESET, |s| {
+            s.core.phase = Phase::Instantiated;
+            s.experiment = Experiment::default();
+            s.io = start_inputs::<M>();
+            s.model = M::new();
+            s.core.last_successful_time = 0.0;
+            s.core.last_step_status = Status::Ok;
+            s.core.log_event("fmi2Reset: back to the instantiated state with start values");
+            Ok(Status::Ok)
+        })
+    }
+
+    fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
+        self.call("fmi2SetRealInputDerivatives", mask::SET_INPUT_DERIVATIVES, |s| {
+            let mut rate = s.io.rate;
+            for i in 0..vrs.len() {
+                let v = Self::variable(vrs[i], Kind::Real)?;
+                check_input_derivative(v, orders[i], values[i])?;
+                rate.as_mut()[v.vr as usize] = values[i];
+            }
+            s.io.rate = rate;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_real_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> Status {
+        self.call("fmi2GetRealOutputDerivatives", mask::GET_OUTPUT_DERIVATIVES, |s| {
+            for i in 0..vrs.len() {
+                let v = Self::variable(vrs[i], Kind::Real)?;
+                check_output_derivative(v, orders[i])?;
+                let (model, x) = s.split();
+                values[i] = model.output_derivative(&x, v)?;
+            }
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64]) -> Status {
+        self.call("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |s| {
+            let (model, x) = s.split();
+            model.directional_derivative(&x, unknown, known, seed, out)
+        })
+    }
+
+    fn do_step(&mut self, tc: f64, h: f64) -> Status {
+        self.call("fmi2DoStep", mask::DO_STEP, |s| {
+            #[cfg(feature = "panic-injection")]
+            if std::mem::take(&mut s.panic_in_next_step) {
+                panic!("panic injected by the test suite");
+            }
+            let t_end = check_step(s.time(), tc, h, s.experiment.stop)?;
+            let (model, x) = s.split();
+            match model.step(&x, h, t_end) {
+                Ok(inputs) => {
+                    s.io.value = inputs;
+                    s.core.last_successful_time = t_end;
+                    s.core.last_step_status = Status::Ok;
+                    Ok(Status::Ok)
+                }
+                Err(Refusal { status: Status::Discard, message }) => {
+                    s.core.phase = Phase::StepFailed;
+                    s.core.last_successful_time = tc;
+                    s.core.last_step_status = Status::Discard;
+                    Err(Refusal {
+                        status: Status::Discard,
+                        message: format!(
+                            "step from t = {tc} to {t_end} failed: {message}; the FMU stays at t = {tc} \
+                             (restore a saved FMU state, or reset)"
+                        ),
+                    })
+                }
+                Err(refusal) => Err(refusal),
+            }
+        })
+    }
+
+    fn get_fmu_state(&mut self) -> Result<SavedState, Status> {
+        guarded_with(self, "fmi2GetFMUstate", mask::FMU_STATE, |s| {
+            let state = Saved::<M> {
+                phase: s.core.phase,
+                experiment: s.experiment,
+                io: s.io,
+                last_successful_time: s.core.last_successful_time,
+                settings: s.model.settings().clone(),
+                payload: s.model.save(),
+            };
+            Ok(Box::new(state) as SavedState)
+        })
+    }
+
+    /// Restores a captured state (fmi2SetFMUstate); also leads out of the error state.
+    fn set_fmu_state(&mut self, state: &SavedState) -> Status {
+        self.call("fmi2SetFMUstate", mask::FMU_STATE, |s| {
+            let Some(state) = state.as_any().downcast_ref::<Saved<M>>() else {
+                return Err(refuse(format!("the FMU state is not one of {}'s", M::NAME)));
+            };
+            Self::check_restorable(state)?;
+            s.model.restore(&state.settings, &state.payload)?;
+            s.core.phase = state.phase;
+            s.experiment = state.experiment;
+            s.io = state.io;
+            s.core.last_successful_time = state.last_successful_time;
+            s.core.last_step_status = Status::Ok;
+            Ok(Status::Ok)
+        })
+    }
+
+    /// Reads a serialized state (fmi2DeSerializeFMUstate).
+    fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status> {
+        guarded_with(self, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |_| {
+            let state = Saved::<M>::deserialize(bytes).map_err(refuse)?;
+            Self::check_restorable(&state)?;
+            Ok(Box::new(state) as SavedState)
+        })
+    }
+}
+
+impl<M: Model> Snapshot for Saved<M> {
+    fn serialize(&self) -> Vec<u8> {
+        Saved::serialize(self)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+impl<M: Model> Saved<M> {
+    /// The serialized form: the driver's fields, then the model's, inside the common
+    /// frame (state.rs).
+    pub fn serialize(&self) -> Vec<u8> {
+        let mut e = Encoder(Vec::with_capacity(1024));
+        e.u8(self.phase as u8);
+        e.optional(self.experiment.tolerance);
+        e.f64(self.experiment.start);
+        e.optional(self.experiment.stop);
+        self.io.value.as_ref().iter().chain(self.io.rate.as_ref()).for_each(|x| e.f64(*x));
+        e.f64(self.last_successful_time);
+        M::encode(&self.settings, &self.payload, &mut e);
+        frame(M::GUID, &e.0)
+    }
+
+    /// Reads a serialized state, refusing anything that is not exactly one of ours.
+    pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let mut d = Decoder { bytes: unframe(M::GUID, bytes)? };
+        let phase = Phase::from_code(d.u8()?).ok_or("the serialized state has an unknown phase")?;
+        let experiment = Experiment { tolerance: d.optional()?, start: d.f64()?, stop: d.optional()? };
+        let mut io = Io { value: M::zero_inputs(), rate: M::zero_inputs() };
+        for x in io.value.as_mut().iter_mut() {
+            *x = d.f64()?;
+        }
+        for x in io.rate.as_mut().iter_mut() {
+            *x = d.f64()?;
+        }
+        let last_successful_time = d.f64()?;
+        let (settings, payload) = M::decode(&mut d)?;
+        if !d.bytes.is_empty() {
+            return Err("the serialized state has trailing bytes");
+        }
+        Ok(Self { phase, experiment, io, last_successful_time, settings, payload })
+    }
+}

@@ -1,0 +1,156 @@
+//! sabb.fmu's variables: the values of parameters and outputs, and the outputs'
+//! derivatives (the inputs are the driver's).
+
+use crate::bearing::dynamics::shaft_angle;
+use crate::bearing::{Evaluation, State};
+use crate::simulation::{outputs_at, Outputs, Simulation};
+
+use super::super::core::{refuse, Refusal};
+use super::outputs::{output, Output, Quantity};
+use super::{bearing_inputs, Config, Cx, Sabb, DERIVATIVE_STEP};
+use crate::fmi::core::Phase;
+use crate::fmi::variables::{vr, Causality, Kind, VariableInfo};
+
+impl Sabb {
+    /// The simulation the outputs are read from, or the refusal when there is none.
+    #[inline]
+    fn output_simulation(&self) -> Result<&Simulation, Refusal> {
+        self.sim.as_ref().ok_or_else(not_initialized)
+    }
+
+    /// The simulation the outputs are read from, rebuilt first if the configuration
+    /// changed after instantiation.
+    #[inline]
+    fn current_simulation(&mut self, x: &Cx) -> Result<&Simulation, Refusal> {
+        if x.phase != Phase::Instantiated {
+            self.ensure_simulation(x)?;
+        }
+        self.output_simulation()
+    }
+
+    /// The equations of motion at the current state with the inputs the master set.
+    fn current_evaluation(&mut self, x: &Cx) -> Result<Evaluation, Refusal> {
+        let inputs = bearing_inputs(&x.io.value);
+        Ok(self.current_simulation(x)?.evaluation(&inputs))
+    }
+
+    /// Every output at the current state with the inputs the master set.
+    fn current_outputs(&mut self, x: &Cx) -> Result<Outputs, Refusal> {
+        let inputs = bearing_inputs(&x.io.value);
+        Ok(self.current_simulation(x)?.outputs_for(&inputs))
+    }
+
+    /// The value of output `out` now: from the state, or the evaluated equations of
+    /// motion, or all outputs, whichever is the least that gives it.
+    #[inline(always)]
+    fn output_value(&mut self, x: &Cx, out: Output) -> Result<f64, Refusal> {
+        match out.in_state(self.current_simulation(x)?.state()) {
+            Some(value) => Ok(value),
+            None => self.computed_output_value(x, out),
+        }
+    }
+
+    /// [`Sabb::output_value`] of an output the state alone does not give.
+    #[inline(never)]
+    fn computed_output_value(&mut self, x: &Cx, out: Output) -> Result<f64, Refusal> {
+        let e = self.current_evaluation(x)?;
+        let sim = self.output_simulation()?;
+        if let Some(value) = out.in_evaluation(&e, sim.state()) {
+            return Ok(value);
+        }
+        let stats = sim.stats();
+        Ok(out.in_outputs(&self.current_outputs(x)?, stats))
+    }
+
+    /// Sets parameter `v`, already checked, to `value`: a bearing parameter by its name
+    /// (the table's `field`), an integrator's setting by its value reference.
+    pub(super) fn apply_parameter(config: &mut Config, v: &VariableInfo, value: f64) {
+        if config.params.set(v.name, value) {
+            return;
+        }
+        match v.vr {
+            vr::RK4_STEP => config.rk4_step = value,
+            vr::MAX_STEP => config.max_step = value,
+            vr::TOLERANCE => config.default_tolerance = value,
+            _ => config.solver_kind = value as i32,
+        }
+    }
+
+    // ------------------------------------------------------ input and output derivatives
+
+    pub(super) fn derivative_of(&mut self, x: &Cx, out: Output) -> Result<f64, Refusal> {
+        let o = self.current_outputs(x)?;
+        let sim = self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))?;
+        let (inputs, rates) = (bearing_inputs(&x.io.value), bearing_inputs(&x.io.rate));
+        let c = out.component;
+        let exact = match out.quantity {
+            Quantity::Displacement => Some(o.velocity[c]),
+            Quantity::Velocity => Some(o.acceleration[c]),
+            Quantity::ShaftAngle => Some(inputs.omega_s),
+            Quantity::CageSpeed => Some(sim.bearing().cage_speed(rates.omega_s)),
+            Quantity::RhsEvaluations | Quantity::Steps => Some(0.0),
+            _ => None,
+        };
+        if let Some(d) = exact {
+            return Ok(d);
+        }
+        // Central difference along the trajectory: y ± ε·f(y), inputs at t ± ε.
+        let b = sim.bearing();
+        let y = *sim.state();
+        let ramp = crate::bearing::InputRamp { t0: 0.0, value: inputs, rate: rates };
+        let f = b.state_derivative(&y, &ramp.at(0.0), &b.angles(shaft_angle(&y)));
+        let at = |dt: f64| {
+            let yy: State = y + f * dt;
+            outputs_at(b, &yy, &ramp.at(dt))
+        };
+        let (plus, minus) = (at(DERIVATIVE_STEP), at(-DERIVATIVE_STEP));
+        let stats = sim.stats();
+        Ok((out.in_outputs(&plus, stats) - out.in_outputs(&minus, stats)) / (2.0 * DERIVATIVE_STEP))
+    }
+
+    /// The value of a Real variable that is not an input.
+    #[inline]
+    pub(super) fn real(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
+        let c = &self.config;
+        // Only a parameter is looked up by name: an exchange's outputs go straight on.
+        if v.causality == Causality::Parameter {
+            if let Some(value) = c.params.get(v.name) {
+                return Ok(value);
+            }
+        }
+        Ok(match v.vr {
+            vr::RK4_STEP => c.rk4_step,
+            vr::MAX_STEP => c.max_step,
+            vr::TOLERANCE => c.default_tolerance,
+            other => match output(other) {
+                Some(out) if v.kind == Kind::Real => self.output_value(x, out)?,
+                _ => return Err(no_value_of_type(v, Kind::Real)),
+            },
+        })
+    }
+
+    pub(super) fn integer(&mut self, x: &Cx, v: &VariableInfo) -> Result<i32, Refusal> {
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.config.params.get(v.name)).flatten() {
+            return Ok(value as i32);
+        }
+        Ok(match v.vr {
+            vr::SOLVER => self.config.solver_kind,
+            other => match output(other) {
+                Some(out) if v.kind == Kind::Integer => self.output_value(x, out)? as i32,
+                _ => return Err(no_value_of_type(v, Kind::Integer)),
+            },
+        })
+    }
+}
+
+/// The refusal of a variable that has no value of type `kind`.
+#[cold]
+fn no_value_of_type(v: &VariableInfo, kind: Kind) -> Refusal {
+    refuse(format!("value reference {} ({}) has no {kind:?} value", v.vr, v.name))
+}
+
+/// The refusal of an output asked for before there is a simulation to read it from.
+#[cold]
+fn not_initialized() -> Refusal {
+    refuse("outputs are not available: the FMU was not initialized")
+}
