@@ -50,6 +50,9 @@ struct Model {
     license: String,
     #[serde(default)]
     provides_directional_derivative: bool,
+    /// Model exchange: the number of event indicators (fmi2GetEventIndicators).
+    #[serde(default)]
+    event_indicators: usize,
 }
 
 #[derive(Deserialize)]
@@ -81,6 +84,11 @@ struct Variable {
     /// For an output: the inputs it depends on directly (ModelStructure/Outputs);
     /// absent means all of them.
     dependencies: Option<Vec<String>>,
+    /// Model exchange: the continuous state this variable is the time derivative of.
+    /// The order of these variables in the table is the order of the state vector.
+    derivative_of: Option<String>,
+    /// The nominal value of a Real (for a state: the scale of its absolute tolerance).
+    nominal: Option<f64>,
 }
 
 impl Variable {
@@ -139,8 +147,25 @@ fn float_literal(v: &Option<toml::Value>) -> String {
     v.as_ref().map_or("None".into(), |v| format!("Some({})", f64_literal(v)))
 }
 
+/// The Rust constant of a variable's name: `der(theta_s)` is `DER_THETA_S`.
 fn const_name(name: &str) -> String {
-    name.to_uppercase()
+    name.to_uppercase().replace('(', "_").replace(')', "")
+}
+
+/// The variables that are state derivatives, in the table's order, each with the
+/// 1-based index of its state: the state vector of model exchange.
+fn derivatives(spec: &Spec) -> Vec<(usize, &Variable, usize)> {
+    let index_of = |name: &str| spec.variable.iter().position(|v| v.name == name);
+    spec.variable
+        .iter()
+        .enumerate()
+        .filter_map(|(i, v)| {
+            let state = v.derivative_of.as_deref()?;
+            let j = index_of(state)
+                .unwrap_or_else(|| panic!("{} is the derivative of {state}, which is not there", v.name));
+            Some((i + 1, v, j + 1))
+        })
+        .collect()
 }
 
 /// FNV-1a, 128 bits, as a GUID: it changes whenever the interface does.
@@ -172,9 +197,21 @@ fn xml(spec: &Spec, guid: &str) -> String {
         ("license", m.license.as_str()),
         ("generationTool", "sabb build.rs from the variable tables in modelDescription/"),
         ("variableNamingConvention", "flat"),
-        ("numberOfEventIndicators", "0"),
+        ("numberOfEventIndicators", &m.event_indicators.to_string()),
     ]);
+    let directional = if m.provides_directional_derivative { "true" } else { "false" };
     w.write_event(Event::Start(root)).unwrap();
+    w.write_event(Event::Empty(BytesStart::new("ModelExchange").with_attributes([
+        ("modelIdentifier", m.model_identifier.as_str()),
+        ("needsExecutionTool", "false"),
+        ("completedIntegratorStepNotNeeded", "true"),
+        ("canBeInstantiatedOnlyOncePerProcess", "false"),
+        ("canNotUseMemoryManagementFunctions", "true"),
+        ("canGetAndSetFMUstate", "true"),
+        ("canSerializeFMUstate", "true"),
+        ("providesDirectionalDerivative", directional),
+    ])))
+    .unwrap();
     w.write_event(Event::Empty(BytesStart::new("CoSimulation").with_attributes([
         ("modelIdentifier", m.model_identifier.as_str()),
         ("needsExecutionTool", "false"),
@@ -186,7 +223,7 @@ fn xml(spec: &Spec, guid: &str) -> String {
         ("canNotUseMemoryManagementFunctions", "true"),
         ("canGetAndSetFMUstate", "true"),
         ("canSerializeFMUstate", "true"),
-        ("providesDirectionalDerivative", if m.provides_directional_derivative { "true" } else { "false" }),
+        ("providesDirectionalDerivative", directional),
     ])))
     .unwrap();
     write_units(&mut w);
@@ -259,11 +296,14 @@ fn write_variables(w: &mut XmlWriter, spec: &Spec) {
         ]);
         match v.causality.as_str() {
             "parameter" => sv.push_attribute(("initial", "exact")),
-            "calculatedParameter" => sv.push_attribute(("initial", "calculated")),
+            "calculatedParameter" | "local" => sv.push_attribute(("initial", "calculated")),
             _ => {}
         }
         w.write_event(Event::Start(sv)).unwrap();
         let mut ty = BytesStart::new(v.kind.as_str());
+        if let Some(&(_, _, state)) = derivatives(spec).iter().find(|(_, d, _)| d.name == v.name) {
+            ty.push_attribute(("derivative", state.to_string().as_str()));
+        }
         if let Some(s) = &v.start {
             ty.push_attribute(("start", value_text(s).as_str()));
         }
@@ -279,6 +319,9 @@ fn write_variables(w: &mut XmlWriter, spec: &Spec) {
         if let Some(x) = &v.max {
             ty.push_attribute(("max", value_text(x).as_str()));
         }
+        if let Some(x) = v.nominal {
+            ty.push_attribute(("nominal", format!("{x:e}").as_str()));
+        }
         w.write_event(Event::Empty(ty)).unwrap();
         w.write_event(Event::End(BytesEnd::new("ScalarVariable"))).unwrap();
     }
@@ -286,13 +329,26 @@ fn write_variables(w: &mut XmlWriter, spec: &Spec) {
 }
 
 /// ModelStructure: every output, with its declared dependencies among the inputs; the
-/// initial unknowns are the outputs and the calculated parameters.
+/// state derivatives of model exchange, in the order of the state vector (they depend
+/// on every state and input: no list); the initial unknowns are the outputs, the
+/// calculated parameters and the derivatives that are not outputs.
 fn write_model_structure(w: &mut XmlWriter, spec: &Spec) {
     w.write_event(Event::Start(BytesStart::new("ModelStructure"))).unwrap();
-    for section in ["Outputs", "InitialUnknowns"] {
+    let derivatives = derivatives(spec);
+    for section in ["Outputs", "Derivatives", "InitialUnknowns"] {
         w.write_event(Event::Start(BytesStart::new(section))).unwrap();
+        if section == "Derivatives" {
+            for (index, _, _) in &derivatives {
+                let index = index.to_string();
+                w.write_event(Event::Empty(BytesStart::new("Unknown").with_attributes([("index", index.as_str())])))
+                    .unwrap();
+            }
+            w.write_event(Event::End(BytesEnd::new(section))).unwrap();
+            continue;
+        }
         for (i, v) in spec.variable.iter().enumerate() {
-            let initial = section == "InitialUnknowns" && v.causality == "calculatedParameter";
+            let initial = section == "InitialUnknowns"
+                && (v.causality == "calculatedParameter" || (v.causality == "local" && v.derivative_of.is_some()));
             if v.causality == "output" || initial {
                 let index = (i + 1).to_string();
                 let mut unknown = BytesStart::new("Unknown").with_attributes([("index", index.as_str())]);
@@ -329,6 +385,16 @@ fn rust(spec: &Spec, guid: &str) -> String {
     writeln!(out, "pub const MODEL_IDENTIFIER: &str = {:?};", spec.model.model_identifier).unwrap();
     writeln!(out, "pub const DEFAULT_STEP_SIZE: f64 = {:?};", spec.experiment.step_size).unwrap();
     writeln!(out, "pub const DEFAULT_STOP_TIME: f64 = {:?};", spec.experiment.stop_time).unwrap();
+    let derivatives = derivatives(spec);
+    let vr_at = |index: usize| spec.variable[index - 1].vr.to_string();
+    let states: Vec<String> = derivatives.iter().map(|(_, _, state)| vr_at(*state)).collect();
+    let ders: Vec<String> = derivatives.iter().map(|(index, _, _)| vr_at(*index)).collect();
+    writeln!(out, "/// Model exchange: the value references of the continuous states, in order.").unwrap();
+    writeln!(out, "pub const STATES: [u32; {}] = [{}];", states.len(), states.join(", ")).unwrap();
+    writeln!(out, "/// Model exchange: the value references of their derivatives, in the same order.").unwrap();
+    writeln!(out, "pub const DERIVATIVES: [u32; {}] = [{}];", ders.len(), ders.join(", ")).unwrap();
+    writeln!(out, "/// Model exchange: numberOfEventIndicators.").unwrap();
+    writeln!(out, "pub const EVENT_INDICATORS: usize = {};", spec.model.event_indicators).unwrap();
     writeln!(out, "/// The log categories of modelDescription.xml, in order.").unwrap();
     let names: Vec<String> = LOG_CATEGORIES.iter().map(|(name, _)| format!("{name:?}")).collect();
     writeln!(out, "pub const LOG_CATEGORIES: [&str; {}] = [{}];", names.len(), names.join(", ")).unwrap();
@@ -369,6 +435,7 @@ fn rust(spec: &Spec, guid: &str) -> String {
             "output" => "Causality::Output",
             "parameter" => "Causality::Parameter",
             "calculatedParameter" => "Causality::CalculatedParameter",
+            "local" => "Causality::Local",
             other => panic!("unsupported causality {other}"),
         };
         writeln!(

@@ -74,6 +74,7 @@ fn causality_name(c: Causality) -> &'static str {
         Causality::Output => "output",
         Causality::Parameter => "parameter",
         Causality::CalculatedParameter => "calculatedParameter",
+        Causality::Local => "local",
     }
 }
 

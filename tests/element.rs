@@ -244,9 +244,12 @@ fn model_structure_declares_the_real_dependencies() {
         set_inputs(&f, &v);
         let moved = get(&f, &names);
         for (i, out) in outputs.iter().enumerate() {
-            let index = out.vr + 1;
-            let line =
-                md.lines().find(|l| l.contains("<Unknown") && l.contains(&format!("index=\"{index}\""))).unwrap();
+            let index = f.model.variables.iter().position(|v| v.name == out.name).unwrap() + 1;
+            let declarations = md.split("<Outputs>").nth(1).and_then(|rest| rest.split("</Outputs>").next()).unwrap();
+            let line = declarations
+                .lines()
+                .find(|l| l.contains("<Unknown") && l.contains(&format!("index=\"{index}\"")))
+                .unwrap();
             let declared = line
                 .split("dependencies=\"")
                 .nth(1)

@@ -102,8 +102,9 @@ fn check_xml(md: &str, table: &[VariableInfo]) {
         table.iter().enumerate().filter(|(_, v)| keep(v.causality)).map(|(i, _)| i + 1).collect()
     };
     assert_eq!(outputs, indices(&|c| c == Causality::Output), "ModelStructure/Outputs: every output by its index");
-    // FMI 2.0 §2.2.8: the outputs and the calculated parameters (there are no states).
-    let initial = indices(&|c| matches!(c, Causality::Output | Causality::CalculatedParameter));
+    // FMI 2.0 §2.2.8: the outputs, the calculated parameters and the state derivatives
+    // (der(theta_s), a local; the states are outputs).
+    let initial = indices(&|c| matches!(c, Causality::Output | Causality::CalculatedParameter | Causality::Local));
     assert_eq!(initial_unknowns, initial, "ModelStructure/InitialUnknowns");
     for c in ["logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"] {
         assert!(categories.iter().any(|x| x == c), "log category {c}");
@@ -184,7 +185,8 @@ fn every_variable_is_readable_and_starts_at_its_declared_start() {
 
 #[test]
 fn declared_ranges_are_the_ranges_the_model_accepts() {
-    for v in VARIABLES.iter().filter(|v| v.causality != Causality::Output) {
+    // What can be set: the inputs and parameters (outputs and locals are computed).
+    for v in VARIABLES.iter().filter(|v| !matches!(v.causality, Causality::Output | Causality::Local)) {
         let (Some(min), Some(max)) = (v.min, v.max) else { panic!("{} has no range", v.name) };
         let set = |value: f64| {
             let mut fmu = quiet();

@@ -346,16 +346,7 @@ fn instantiate_refuses_what_it_cannot_run() {
         assert!(
             (api.fmi2Instantiate)(null(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &functions, 0, 0).is_null()
         );
-        assert!((api.fmi2Instantiate)(
-            name.as_ptr(),
-            fmi2Type_fmi2ModelExchange,
-            guid.as_ptr(),
-            null(),
-            &functions,
-            0,
-            0
-        )
-        .is_null());
+        assert!((api.fmi2Instantiate)(name.as_ptr(), 7, guid.as_ptr(), null(), &functions, 0, 0).is_null());
         assert!((api.fmi2Instantiate)(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), null(), 0, 0)
             .is_null());
         let no_logger = fmi2CallbackFunctions { logger: None, ..functions };
@@ -373,7 +364,7 @@ fn instantiate_refuses_what_it_cannot_run() {
     let messages = log.messages.lock().unwrap();
     assert_eq!(messages.len(), 4, "each refusal with a logger is explained: {messages:?}");
     assert!(messages.iter().any(|m| m.2.contains("GUID")));
-    assert!(messages.iter().any(|m| m.2.contains("co-simulation only")));
+    assert!(messages.iter().any(|m| m.2.contains("fmuType = 7 is not allowed")));
 }
 
 #[test]
@@ -435,8 +426,8 @@ fn bad_value_references_are_refused(model: &'static Model) {
 fn non_finite_and_absurd_values_are_refused_naming_the_variable_and_range() {
     let mut cases = 0;
     for (model, v) in MODELS.iter().flat_map(|m| m.variables.iter().map(move |v| (*m, v))) {
-        // Outputs and calculated parameters are never settable (their refusal names no range).
-        if matches!(v.causality, Causality::Output | Causality::CalculatedParameter) {
+        // Outputs, calculated parameters and locals are never settable (their refusal names no range).
+        if matches!(v.causality, Causality::Output | Causality::CalculatedParameter | Causality::Local) {
             continue;
         }
         let watched = [names(model).input.0, "sigma", names(model).output];

@@ -339,6 +339,27 @@ impl Bearing {
         &self.params
     }
 
+    /// Whether the equations jump where a ball reaches a spall's edge (a rectangular
+    /// profile); the half-sine one only kinks there.
+    pub fn spall_jumps(&self) -> bool {
+        self.spalls.iter().flatten().any(SpallShape::is_rectangular)
+    }
+
+    /// The event indicators of model exchange: for the outer and then the inner spall, one
+    /// per edge of the window, each changing sign exactly where a ball reaches that edge
+    /// and 1 where the equations do not jump (no spall, or a half-sine one).
+    pub fn spall_edge_indicators(&self, theta_s: f64) -> [f64; 4] {
+        let mut z = [1.0; 4];
+        for (i, shape) in self.spalls.iter().enumerate() {
+            if let Some(s) = shape.as_ref().filter(|s| s.is_rectangular()) {
+                for side in 0..2 {
+                    z[2 * i + side] = s.edge_indicator(&self.params, self.cage_ratio, theta_s, side);
+                }
+            }
+        }
+        z
+    }
+
     /// Number of balls, both rows.
     pub fn ball_count(&self) -> usize {
         2 * self.pairs.len()

@@ -127,6 +127,28 @@ impl SpallShape {
     }
 }
 
+impl SpallShape {
+    /// Whether the depth jumps at the window's edges (the rectangular profile).
+    pub(crate) fn is_rectangular(&self) -> bool {
+        self.rectangular
+    }
+
+    /// A smooth function of θ_s with a simple zero exactly where a ball of the row reaches
+    /// edge `side` (0: u = −Δφ/2, 1: u = +Δφ/2) of the window:
+    /// sin(N_b·(u_0 − edge)/2), with u_0 the angle of the row's first ball. The balls are
+    /// 2π/N_b apart, so one of them is at the edge exactly when N_b·(u_0 − edge) is a
+    /// multiple of 2π.
+    pub(crate) fn edge_indicator(&self, p: &BearingParams, cage_ratio: f64, theta_s: f64, side: usize) -> f64 {
+        use std::f64::consts::PI;
+        let n_b = p.n_b as f64;
+        let turned = theta_s - p.theta0_s;
+        let u0 =
+            self.offset + cage_ratio * turned - if self.inner { turned } else { 0.0 } + PI * self.lane as f64 / n_b;
+        let edge = if side == 0 { -self.half_width } else { self.half_width };
+        libm::sin(0.5 * n_b * (u0 - edge))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

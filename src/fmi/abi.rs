@@ -13,7 +13,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use super::core::{mask, FmuInstance, Logger, SavedState, Status, StatusKind};
+use super::core::{mask, FmuInstance, Interface, Logger, SavedState, Status, StatusKind};
 use super::element::ElementInstance;
 use super::sabb::Instance;
 use super::variables::{element, GUID};
@@ -181,18 +181,24 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if name.is_empty() {
             return refuse("instanceName is empty");
         }
-        if fmuType != fmi2Type_fmi2CoSimulation {
-            return refuse("fmuType is not fmi2CoSimulation: this FMU implements co-simulation only");
-        }
+        let interface = match fmuType {
+            fmi2Type_fmi2CoSimulation => Interface::CoSimulation,
+            fmi2Type_fmi2ModelExchange => Interface::ModelExchange,
+            other => {
+                return refuse(&format!(
+                    "fmuType = {other} is not allowed: it must be fmi2ModelExchange (0) or fmi2CoSimulation (1)"
+                ))
+            }
+        };
         if fmuGUID.is_null() {
             return refuse(&format!("fmuGUID is NULL; this FMU's GUID is {GUID}"));
         }
         // One binary serves both FMUs; the GUID of the model description says which.
         let guid = unsafe { CStr::from_ptr(fmuGUID) }.to_string_lossy();
         let instance: Box<dyn FmuInstance> = if guid == GUID {
-            Box::new(Instance::new(&name, logger, loggingOn != 0))
+            Box::new(Instance::of_interface(&name, interface, logger, loggingOn != 0))
         } else if guid == element::GUID {
-            Box::new(ElementInstance::new(&name, logger, loggingOn != 0))
+            Box::new(ElementInstance::of_interface(&name, interface, logger, loggingOn != 0))
         } else {
             return refuse(&format!(
                 "fmuGUID {guid} does not match this FMU's GUID: {GUID} (sabb) or {} (sabb_element)",
@@ -661,6 +667,104 @@ status_getter!(fmi2GetStringStatus, fmi2String, |instance, kind| {
     (instance.get_unavailable_status("fmi2GetStringStatus", kind), None)
 });
 
+// ------------------------------------------------------------ model exchange
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2EnterEventMode", |k| k.instance.enter_event_mode()) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2NewDiscreteStates(c: fmi2Component, fmi2eventInfo: *mut fmi2EventInfo) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2NewDiscreteStates", |k| {
+            if fmi2eventInfo.is_null() {
+                return k.instance.core_mut().fail("fmi2NewDiscreteStates", "eventInfo is NULL");
+            }
+            match k.instance.new_discrete_states() {
+                Ok(e) => {
+                    let info = &mut *fmi2eventInfo;
+                    info.newDiscreteStatesNeeded = e.new_discrete_states_needed as fmi2Boolean;
+                    info.terminateSimulation = e.terminate_simulation as fmi2Boolean;
+                    info.nominalsOfContinuousStatesChanged = e.nominals_of_continuous_states_changed as fmi2Boolean;
+                    info.valuesOfContinuousStatesChanged = e.values_of_continuous_states_changed as fmi2Boolean;
+                    info.nextEventTimeDefined = e.next_event_time.is_some() as fmi2Boolean;
+                    info.nextEventTime = e.next_event_time.unwrap_or(0.0);
+                    Status::Ok
+                }
+                Err(status) => status,
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+    unsafe { with(c, "fmi2EnterContinuousTimeMode", |k| k.instance.enter_continuous_time_mode()) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+    c: fmi2Component,
+    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+    enterEventMode: *mut fmi2Boolean,
+    terminateSimulation: *mut fmi2Boolean,
+) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2CompletedIntegratorStep", |k| {
+            if enterEventMode.is_null() || terminateSimulation.is_null() {
+                return k
+                    .instance
+                    .core_mut()
+                    .fail("fmi2CompletedIntegratorStep", "enterEventMode or terminateSimulation is NULL");
+            }
+            match k.instance.completed_integrator_step(noSetFMUStatePriorToCurrentPoint != 0) {
+                Ok((enter, terminate)) => {
+                    *enterEventMode = enter as fmi2Boolean;
+                    *terminateSimulation = terminate as fmi2Boolean;
+                    Status::Ok
+                }
+                Err(status) => status,
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+    unsafe { with(c, "fmi2SetTime", |k| k.instance.set_time(time)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
+    unsafe {
+        with(c, "fmi2SetContinuousStates", |k| match slice(x, nx) {
+            Some(x) => k.instance.set_continuous_states(x),
+            None => null_argument(&mut k.instance, "fmi2SetContinuousStates", "x", nx),
+        })
+    }
+}
+
+/// The model-exchange getters of an array: the pointer and length checked, then the call.
+macro_rules! array_getter {
+    ($fname:ident, $argument:literal, $method:ident) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $fname(c: fmi2Component, values: *mut fmi2Real, n: usize) -> fmi2Status {
+            unsafe {
+                with(c, stringify!($fname), |k| match slice_mut(values, n) {
+                    Some(values) => k.instance.$method(values),
+                    None => null_argument(&mut k.instance, stringify!($fname), $argument, n),
+                })
+            }
+        }
+    };
+}
+
+array_getter!(fmi2GetDerivatives, "derivatives", get_derivatives);
+array_getter!(fmi2GetEventIndicators, "eventIndicators", get_event_indicators);
+array_getter!(fmi2GetContinuousStates, "x", get_continuous_states);
+array_getter!(fmi2GetNominalsOfContinuousStates, "x_nominal", get_nominals_of_continuous_states);
+
 /// Test-only: makes the next fmi2DoStep of `c` panic inside the model.
 #[cfg(feature = "panic-injection")]
 #[no_mangle]
@@ -713,4 +817,14 @@ check_signatures! {
     fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
     fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
     fmi2GetStringStatus: fmi2GetStringStatusTYPE,
+    fmi2EnterEventMode: fmi2EnterEventModeTYPE,
+    fmi2NewDiscreteStates: fmi2NewDiscreteStatesTYPE,
+    fmi2EnterContinuousTimeMode: fmi2EnterContinuousTimeModeTYPE,
+    fmi2CompletedIntegratorStep: fmi2CompletedIntegratorStepTYPE,
+    fmi2SetTime: fmi2SetTimeTYPE,
+    fmi2SetContinuousStates: fmi2SetContinuousStatesTYPE,
+    fmi2GetDerivatives: fmi2GetDerivativesTYPE,
+    fmi2GetEventIndicators: fmi2GetEventIndicatorsTYPE,
+    fmi2GetContinuousStates: fmi2GetContinuousStatesTYPE,
+    fmi2GetNominalsOfContinuousStates: fmi2GetNominalsOfContinuousStatesTYPE,
 }

@@ -8,7 +8,8 @@ use crate::bearing::{BearingError, BearingParams};
 
 use super::variables::{Causality, Kind, VariableInfo, LOG_CATEGORIES};
 
-/// The states of the FMI 2.0 co-simulation state machine (standard §4.2.4).
+/// The states of the FMI 2.0 state machines: co-simulation (standard §4.2.4) and model
+/// exchange (§3.2.3). An instance of one interface never enters the other's own states.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Phase {
@@ -19,6 +20,15 @@ pub enum Phase {
     Terminated = 4,
     Error = 5,
     Fatal = 6,
+    EventMode = 7,
+    ContinuousTimeMode = 8,
+}
+
+/// The interface an instance was instantiated for (fmi2Type).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
 }
 
 impl Phase {
@@ -28,17 +38,35 @@ impl Phase {
 
     pub fn from_code(code: u8) -> Option<Self> {
         use Phase::*;
-        [Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error, Fatal]
-            .get(code as usize)
-            .copied()
+        [
+            Instantiated,
+            InitializationMode,
+            StepComplete,
+            StepFailed,
+            Terminated,
+            Error,
+            Fatal,
+            EventMode,
+            ContinuousTimeMode,
+        ]
+        .get(code as usize)
+        .copied()
     }
 }
 
-/// Where each function may be called (the standard's table in §4.2.4).
+/// Where each function may be called: the standard's tables in §3.2.3 (model exchange)
+/// and §4.2.4 (co-simulation), one mask per function over the states of both. A function
+/// of one interface only also carries [`mask::CO_SIMULATION`] or [`mask::MODEL_EXCHANGE`].
 pub mod mask {
     use super::Phase::*;
+    /// Only for an instance of co-simulation.
+    pub const CO_SIMULATION: u32 = 1 << 30;
+    /// Only for an instance of model exchange.
+    pub const MODEL_EXCHANGE: u32 = 1 << 31;
     pub const ANY_BUT_FATAL: u32 = Instantiated.bit()
         | InitializationMode.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
         | StepComplete.bit()
         | StepFailed.bit()
         | Terminated.bit()
@@ -46,22 +74,52 @@ pub mod mask {
     pub const SETUP_EXPERIMENT: u32 = Instantiated.bit();
     pub const ENTER_INITIALIZATION_MODE: u32 = Instantiated.bit();
     pub const EXIT_INITIALIZATION_MODE: u32 = InitializationMode.bit();
-    pub const TERMINATE: u32 = StepComplete.bit() | StepFailed.bit();
+    pub const TERMINATE: u32 = EventMode.bit() | ContinuousTimeMode.bit() | StepComplete.bit() | StepFailed.bit();
     pub const RESET: u32 = ANY_BUT_FATAL;
-    pub const GET: u32 =
-        InitializationMode.bit() | StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
-    pub const SET_REAL: u32 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
-    pub const SET_OTHER: u32 = SET_REAL;
+    pub const GET: u32 = InitializationMode.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
+        | StepComplete.bit()
+        | StepFailed.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const SET_REAL: u32 =
+        Instantiated.bit() | InitializationMode.bit() | EventMode.bit() | ContinuousTimeMode.bit() | StepComplete.bit();
+    pub const SET_OTHER: u32 = Instantiated.bit() | InitializationMode.bit() | EventMode.bit() | StepComplete.bit();
     pub const FMU_STATE: u32 = ANY_BUT_FATAL;
-    pub const SET_INPUT_DERIVATIVES: u32 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
-    pub const GET_OUTPUT_DERIVATIVES: u32 = StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
+    pub const SET_INPUT_DERIVATIVES: u32 =
+        CO_SIMULATION | Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
+    pub const GET_OUTPUT_DERIVATIVES: u32 =
+        CO_SIMULATION | StepComplete.bit() | StepFailed.bit() | Terminated.bit() | Error.bit();
     /// fmi2GetDirectionalDerivative: the standard's table allows it wherever the
     /// getters are, but in the instantiated state.
     pub const GET_DIRECTIONAL_DERIVATIVE: u32 = super::mask::GET;
-    pub const DO_STEP: u32 = StepComplete.bit();
+    pub const DO_STEP: u32 = CO_SIMULATION | StepComplete.bit();
     /// fmi2CancelStep is allowed only while a step is pending; these FMUs never return fmi2Pending.
-    pub const CANCEL_STEP: u32 = 0;
-    pub const GET_STATUS: u32 = StepComplete.bit() | StepFailed.bit() | Terminated.bit();
+    pub const CANCEL_STEP: u32 = CO_SIMULATION;
+    pub const GET_STATUS: u32 = CO_SIMULATION | StepComplete.bit() | StepFailed.bit() | Terminated.bit();
+    // Model exchange alone.
+    pub const ENTER_EVENT_MODE: u32 = MODEL_EXCHANGE | EventMode.bit() | ContinuousTimeMode.bit();
+    pub const NEW_DISCRETE_STATES: u32 = MODEL_EXCHANGE | EventMode.bit();
+    pub const ENTER_CONTINUOUS_TIME_MODE: u32 = MODEL_EXCHANGE | EventMode.bit();
+    pub const COMPLETED_INTEGRATOR_STEP: u32 = MODEL_EXCHANGE | ContinuousTimeMode.bit();
+    pub const SET_TIME: u32 = MODEL_EXCHANGE | EventMode.bit() | ContinuousTimeMode.bit();
+    pub const SET_CONTINUOUS_STATES: u32 = MODEL_EXCHANGE | ContinuousTimeMode.bit();
+    pub const GET_EVENT_INDICATORS: u32 = MODEL_EXCHANGE
+        | InitializationMode.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const GET_CONTINUOUS_STATES: u32 = GET_EVENT_INDICATORS;
+    pub const GET_DERIVATIVES: u32 =
+        MODEL_EXCHANGE | EventMode.bit() | ContinuousTimeMode.bit() | Terminated.bit() | Error.bit();
+    pub const GET_NOMINALS: u32 = MODEL_EXCHANGE
+        | Instantiated.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
+        | Terminated.bit()
+        | Error.bit();
 }
 
 /// An fmi2Status, as the safe layer sees it.
@@ -117,6 +175,7 @@ pub struct Core {
     logging_on: bool,
     categories: [bool; 6],
     pub(crate) phase: Phase,
+    pub(crate) interface: Interface,
     pub(crate) last_successful_time: f64,
     pub(crate) last_step_status: Status,
 }
@@ -134,7 +193,21 @@ pub(crate) fn guarded<T: HasCore>(
     allowed: u32,
     body: impl FnOnce(&mut T) -> Outcome,
 ) -> Status {
-    let phase = this.core().phase;
+    let (phase, interface) = (this.core().phase, this.core().interface);
+    let other = match interface {
+        Interface::CoSimulation => mask::MODEL_EXCHANGE,
+        Interface::ModelExchange => mask::CO_SIMULATION,
+    };
+    if allowed & other != 0 {
+        let (belongs, was) = match interface {
+            Interface::CoSimulation => ("model exchange", "co-simulation"),
+            Interface::ModelExchange => ("co-simulation", "model exchange"),
+        };
+        return this.core().fail(
+            function,
+            &format!("is a function of {belongs}; this instance was instantiated for {was} (fmuType)"),
+        );
+    }
     if phase.bit() & allowed == 0 {
         return this.core().fail(function, &format!("not allowed in the {phase:?} state (illegal call sequence)"));
     }
@@ -160,7 +233,7 @@ pub(crate) fn guarded_with<T: HasCore, R>(
 }
 
 impl Core {
-    pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
+    pub fn new(name: &str, interface: Interface, logger: Logger, logging_on: bool) -> Self {
         Self {
             name: name.to_owned(),
             logger,
@@ -168,6 +241,7 @@ impl Core {
             // Warnings and worse are reported unless switched off; events only with logging on.
             categories: [logging_on, true, true, true, true, logging_on],
             phase: Phase::Instantiated,
+            interface,
             last_successful_time: 0.0,
             last_step_status: Status::Ok,
         }
@@ -458,8 +532,8 @@ impl<T: Variables> Access for T {
     }
 }
 
-/// The model-specific calls of the FMI 2.0 co-simulation interface, one implementation
-/// per FMU; the ABI drives instances through this alone.
+/// The model-specific calls of the FMI 2.0 interfaces (co-simulation and model
+/// exchange), implemented once by the driver; the ABI drives instances through this alone.
 pub trait FmuInstance: Access {
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status;
     fn enter_initialization_mode(&mut self) -> Status;
@@ -472,6 +546,18 @@ pub trait FmuInstance: Access {
     fn get_fmu_state(&mut self) -> Result<SavedState, Status>;
     fn set_fmu_state(&mut self, state: &SavedState) -> Status;
     fn deserialize(&mut self, bytes: &[u8]) -> Result<SavedState, Status>;
+    // Model exchange.
+    fn enter_event_mode(&mut self) -> Status;
+    fn new_discrete_states(&mut self) -> Result<super::driver::EventInfo, Status>;
+    fn enter_continuous_time_mode(&mut self) -> Status;
+    /// (enterEventMode, terminateSimulation).
+    fn completed_integrator_step(&mut self, no_set_fmu_state_prior: bool) -> Result<(bool, bool), Status>;
+    fn set_time(&mut self, t: f64) -> Status;
+    fn set_continuous_states(&mut self, x: &[f64]) -> Status;
+    fn get_continuous_states(&mut self, x: &mut [f64]) -> Status;
+    fn get_derivatives(&mut self, dx: &mut [f64]) -> Status;
+    fn get_event_indicators(&mut self, z: &mut [f64]) -> Status;
+    fn get_nominals_of_continuous_states(&mut self, nominals: &mut [f64]) -> Status;
     #[cfg(feature = "panic-injection")]
     fn inject_panic(&mut self);
 }
@@ -547,7 +633,7 @@ pub(crate) fn check_step(t: f64, tc: f64, h: f64, stop: Option<f64>) -> Result<f
 pub(crate) fn check_settable(phase: Phase, v: &VariableInfo, value: f64) -> Result<(), Refusal> {
     let settable = match v.causality {
         Causality::Input => true,
-        Causality::Output | Causality::CalculatedParameter => false,
+        Causality::Output | Causality::CalculatedParameter | Causality::Local => false,
         Causality::Parameter => phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) != 0,
     };
     let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
@@ -568,6 +654,7 @@ fn not_settable(phase: Phase, v: &VariableInfo, value: f64) -> Refusal {
         Causality::CalculatedParameter => {
             return refuse(format!("{} is a calculated parameter: the FMU computes it and it cannot be set", v.name))
         }
+        Causality::Local => return refuse(format!("{} is computed by the FMU and cannot be set", v.name)),
         Causality::Parameter if phase.bit() & (Phase::Instantiated.bit() | Phase::InitializationMode.bit()) == 0 => {
             return refuse(format!(
                 "{} is a fixed parameter: it can be set only before fmi2ExitInitializationMode",

@@ -11,8 +11,8 @@ use std::fmt::Debug;
 
 use super::core::{
     check_experiment, check_input_derivative, check_output_derivative, check_settable, check_step, guarded,
-    guarded_with, inputs_only, mask, refuse, variable, Core, FmuInstance, HasCore, Logger, Outcome, Phase, Refusal,
-    SavedState, Snapshot, Status, Variables,
+    guarded_with, inputs_only, mask, refuse, variable, Core, FmuInstance, HasCore, Interface, Logger, Outcome, Phase,
+    Refusal, SavedState, Snapshot, Status, Variables,
 };
 use super::state::{frame, unframe, DecodeError, Decoder, Encoder};
 use super::variables::{Causality, Kind, VariableInfo};
@@ -38,6 +38,7 @@ pub struct Io<I> {
 /// inputs, and the core to log through.
 pub struct Context<'a, I> {
     pub core: &'a Core,
+    pub interface: Interface,
     pub phase: Phase,
     pub experiment: &'a Experiment,
     pub io: &'a Io<I>,
@@ -108,6 +109,29 @@ pub trait Model: Sized + 'static {
         Err(refuse("not provided (providesDirectionalDerivative = false)"))
     }
 
+    // ------------------------------------------------------------ model exchange
+    /// The value references of the continuous states and of their derivatives, in the
+    /// order of the state vector, and the number of event indicators (all generated from
+    /// the variable table).
+    const STATES: &'static [u32];
+    const DERIVATIVES: &'static [u32];
+    const EVENT_INDICATORS: usize;
+
+    /// fmi2SetTime.
+    fn set_time(&mut self, t: f64);
+    /// The continuous states x (as many as [`Model::STATES`]).
+    fn states(&mut self, x: &Context<Self::Inputs>, out: &mut [f64]) -> Result<(), Refusal>;
+    /// Takes new continuous states (checked to be finite).
+    fn set_states(&mut self, x: &Context<Self::Inputs>, states: &[f64]) -> Result<(), Refusal>;
+    /// dx/dt at the current time, states and inputs, with the relations frozen at the last
+    /// event ([`Model::update_at_event`]).
+    fn derivatives(&mut self, x: &Context<Self::Inputs>, out: &mut [f64]) -> Result<(), Refusal>;
+    fn nominals(&self, out: &mut [f64]);
+    fn event_indicators(&mut self, x: &Context<Self::Inputs>, out: &mut [f64]) -> Result<(), Refusal>;
+    /// An event (fmi2NewDiscreteStates, and the end of initialization): the relations the
+    /// derivatives freeze are taken anew at the current time and states.
+    fn update_at_event(&mut self, x: &Context<Self::Inputs>);
+
     /// The payload of an FMU state.
     fn save(&self) -> Self::Payload;
     /// Whether settings and a payload that came from bytes are ones this FMU could have made.
@@ -153,18 +177,46 @@ fn start_inputs<M: Model>() -> Io<M::Inputs> {
     Io { value, rate: M::zero_inputs() }
 }
 
+/// What fmi2NewDiscreteStates reports (fmi2EventInfo).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EventInfo {
+    pub new_discrete_states_needed: bool,
+    pub terminate_simulation: bool,
+    pub nominals_of_continuous_states_changed: bool,
+    pub values_of_continuous_states_changed: bool,
+    pub next_event_time: Option<f64>,
+}
+
 impl<M: Model> Driver<M> {
+    /// A co-simulation instance.
     pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
+        Self::of_interface(name, Interface::CoSimulation, logger, logging_on)
+    }
+
+    pub fn of_interface(name: &str, interface: Interface, logger: Logger, logging_on: bool) -> Self {
         let driver = Self {
-            core: Core::new(name, logger, logging_on),
+            core: Core::new(name, interface, logger, logging_on),
             experiment: Experiment::default(),
             io: start_inputs::<M>(),
             model: M::new(),
             #[cfg(feature = "panic-injection")]
             panic_in_next_step: false,
         };
-        driver.core.log_event(M::CREATED);
+        let kind = match interface {
+            Interface::CoSimulation => "co-simulation",
+            Interface::ModelExchange => "model exchange",
+        };
+        driver.core.log_event(&format!("fmi2Instantiate: {} created ({kind})", M::CREATED));
         driver
+    }
+
+    /// The refusal of an array of `n` elements where the model has `expected`.
+    fn check_length(what: &str, n: usize, expected: usize) -> Result<(), Refusal> {
+        if n == expected {
+            Ok(())
+        } else {
+            Err(refuse(format!("{what} = {n} is not allowed: this FMU has {expected}")))
+        }
     }
 
     pub fn name(&self) -> &str {
@@ -177,7 +229,13 @@ impl<M: Model> Driver<M> {
 
     /// The model and what it sees of the driver.
     fn split(&mut self) -> (&mut M, Context<'_, M::Inputs>) {
-        let x = Context { core: &self.core, phase: self.core.phase, experiment: &self.experiment, io: &self.io };
+        let x = Context {
+            core: &self.core,
+            interface: self.core.interface,
+            phase: self.core.phase,
+            experiment: &self.experiment,
+            io: &self.io,
+        };
         (&mut self.model, x)
     }
 
@@ -314,7 +372,14 @@ impl<M: Model> FmuInstance for Driver<M> {
         self.call("fmi2ExitInitializationMode", mask::EXIT_INITIALIZATION_MODE, |s| {
             let (model, x) = s.split();
             model.initialize(&x)?;
-            s.core.phase = Phase::StepComplete;
+            s.core.phase = match s.core.interface {
+                Interface::CoSimulation => Phase::StepComplete,
+                Interface::ModelExchange => {
+                    let (model, x) = s.split();
+                    model.update_at_event(&x);
+                    Phase::EventMode
+                }
+            };
             s.core.last_successful_time = s.experiment.start;
             s.core.last_step_status = Status::Ok;
             Ok(Status::Ok)
@@ -395,6 +460,92 @@ impl<M: Model> FmuInstance for Driver<M> {
                 }
                 Err(refusal) => Err(refusal),
             }
+        })
+    }
+
+    fn enter_event_mode(&mut self) -> Status {
+        self.call("fmi2EnterEventMode", mask::ENTER_EVENT_MODE, |s| {
+            s.core.phase = Phase::EventMode;
+            Ok(Status::Ok)
+        })
+    }
+
+    /// The model has no discrete states and no time events: one call settles the event.
+    fn new_discrete_states(&mut self) -> Result<EventInfo, Status> {
+        guarded_with(self, "fmi2NewDiscreteStates", mask::NEW_DISCRETE_STATES, |s| {
+            let (model, x) = s.split();
+            model.update_at_event(&x);
+            Ok(EventInfo::default())
+        })
+    }
+
+    fn enter_continuous_time_mode(&mut self) -> Status {
+        self.call("fmi2EnterContinuousTimeMode", mask::ENTER_CONTINUOUS_TIME_MODE, |s| {
+            s.core.phase = Phase::ContinuousTimeMode;
+            Ok(Status::Ok)
+        })
+    }
+
+    /// No step event: (enterEventMode, terminateSimulation) = (false, false).
+    fn completed_integrator_step(&mut self, _no_set_fmu_state_prior: bool) -> Result<(bool, bool), Status> {
+        guarded_with(self, "fmi2CompletedIntegratorStep", mask::COMPLETED_INTEGRATOR_STEP, |_| Ok((false, false)))
+    }
+
+    fn set_time(&mut self, t: f64) -> Status {
+        self.call("fmi2SetTime", mask::SET_TIME, |s| {
+            if !t.is_finite() {
+                return Err(refuse(format!("time = {t} is not allowed: it must be finite")));
+            }
+            s.model.set_time(t);
+            Ok(Status::Ok)
+        })
+    }
+
+    fn set_continuous_states(&mut self, states: &[f64]) -> Status {
+        self.call("fmi2SetContinuousStates", mask::SET_CONTINUOUS_STATES, |s| {
+            Self::check_length("nx", states.len(), M::STATES.len())?;
+            if let Some(i) = states.iter().position(|x| !x.is_finite()) {
+                let name = M::lookup(M::STATES[i]).map_or("?", |v| v.name);
+                return Err(refuse(format!("x[{i}] ({name}) = {} is not allowed: it must be finite", states[i])));
+            }
+            let (model, x) = s.split();
+            model.set_states(&x, states)?;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_continuous_states(&mut self, out: &mut [f64]) -> Status {
+        self.call("fmi2GetContinuousStates", mask::GET_CONTINUOUS_STATES, |s| {
+            Self::check_length("nx", out.len(), M::STATES.len())?;
+            let (model, x) = s.split();
+            model.states(&x, out)?;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_derivatives(&mut self, out: &mut [f64]) -> Status {
+        self.call("fmi2GetDerivatives", mask::GET_DERIVATIVES, |s| {
+            Self::check_length("nx", out.len(), M::STATES.len())?;
+            let (model, x) = s.split();
+            model.derivatives(&x, out)?;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_event_indicators(&mut self, out: &mut [f64]) -> Status {
+        self.call("fmi2GetEventIndicators", mask::GET_EVENT_INDICATORS, |s| {
+            Self::check_length("ni", out.len(), M::EVENT_INDICATORS)?;
+            let (model, x) = s.split();
+            model.event_indicators(&x, out)?;
+            Ok(Status::Ok)
+        })
+    }
+
+    fn get_nominals_of_continuous_states(&mut self, out: &mut [f64]) -> Status {
+        self.call("fmi2GetNominalsOfContinuousStates", mask::GET_NOMINALS, |s| {
+            Self::check_length("nx", out.len(), M::STATES.len())?;
+            s.model.nominals(out);
+            Ok(Status::Ok)
         })
     }
 

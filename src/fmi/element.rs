@@ -9,10 +9,10 @@ use nalgebra::Vector3;
 use crate::bearing::contact::Angles;
 use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, ElementForces, Equilibrium};
 
-use super::core::{check_settable, physics_refuses, refuse, variable, Outcome, Phase, Refusal, Status};
+use super::core::{check_settable, physics_refuses, refuse, variable, Interface, Outcome, Phase, Refusal, Status};
 use super::driver::{Context, Driver, Experiment, Io, Model};
 use super::state::{decode_params, encode_params, DecodeError, Decoder, Encoder};
-use super::variables::element::{lookup, start, vr, GUID, VARIABLES};
+use super::variables::element::{lookup, start, vr, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES};
 use super::variables::{Causality, Kind, VariableInfo};
 
 /// The element's seven inputs, in the order of their value references.
@@ -285,6 +285,18 @@ impl Element {
         [restoring.x, restoring.y, restoring.z, transmitted.x, transmitted.y, transmitted.z]
     }
 
+    /// ∂y/∂θ_s of output `r` at the current inputs, by a central difference of 1e-6 rad
+    /// (model exchange, where θ_s is a state).
+    fn angle_derivative(&mut self, x: &Cx, r: u32) -> f64 {
+        const TURN: f64 = 1e-6;
+        let (u, theta) = (x.io.value, self.shaft_angle(x));
+        if r == vr::THETA_S {
+            return 1.0;
+        }
+        let bearing = self.bearing();
+        (Self::output_at(bearing, &u, theta + TURN, r) - Self::output_at(bearing, &u, theta - TURN, r)) / (2.0 * TURN)
+    }
+
     /// A central difference along the seed, for the outputs whose derivative is not
     /// closed-form (the stiffness and damping outputs, Q_max).
     fn difference_derivative(&mut self, x: &Cx, r: u32, seed: &[f64; INPUTS]) -> f64 {
@@ -353,6 +365,7 @@ impl Element {
                 self.static_equilibrium()?.displacement[(r - vr::DELTA_STATIC_X) as usize]
             }
             vr::THETA_S => self.shaft_angle(x),
+            vr::DER_THETA_S => x.io.value[vr::OMEGA_S as usize],
             vr::OMEGA_C => {
                 let omega = x.io.value[vr::OMEGA_S as usize];
                 self.bearing().cage_speed(omega)
@@ -366,7 +379,7 @@ impl Element {
 impl Model for Element {
     const NAME: &'static str = "sabb_element";
     const GUID: &'static str = GUID;
-    const CREATED: &'static str = "fmi2Instantiate: force element created (co-simulation)";
+    const CREATED: &'static str = "force element";
     /// The element has no integrator: a tolerance is accepted and has no effect.
     const TOLERANCE_FALLBACK: Option<f64> = None;
 
@@ -481,8 +494,14 @@ impl Model for Element {
         out: &mut [f64],
     ) -> Outcome {
         let mut direction = [0.0; INPUTS];
+        // In model exchange the state θ_s is a known too.
+        let mut turn = 0.0;
         for (&r, &ds) in known.iter().zip(seed) {
             let v = variable(lookup, r, Kind::Real)?;
+            if r == vr::THETA_S && x.interface == Interface::ModelExchange && ds.is_finite() {
+                turn += ds;
+                continue;
+            }
             if v.causality != Causality::Input || !ds.is_finite() {
                 return Err(not_a_known(v, ds));
             }
@@ -504,9 +523,49 @@ impl Model for Element {
                 }
                 _ => self.derivative_along(x, r, &direction),
             };
+            if turn != 0.0 {
+                out[i] += turn * self.angle_derivative(x, r);
+            }
         }
         Ok(Status::Ok)
     }
+
+    const STATES: &'static [u32] = &STATES;
+    const DERIVATIVES: &'static [u32] = &DERIVATIVES;
+    const EVENT_INDICATORS: usize = EVENT_INDICATORS;
+
+    fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
+    fn states(&mut self, x: &Cx, out: &mut [f64]) -> Result<(), Refusal> {
+        out[0] = self.shaft_angle(x);
+        Ok(())
+    }
+
+    fn set_states(&mut self, _: &Cx, states: &[f64]) -> Result<(), Refusal> {
+        self.theta_s = states[0];
+        Ok(())
+    }
+
+    fn derivatives(&mut self, x: &Cx, out: &mut [f64]) -> Result<(), Refusal> {
+        out[0] = x.io.value[vr::OMEGA_S as usize];
+        Ok(())
+    }
+
+    fn nominals(&self, out: &mut [f64]) {
+        out[0] = 1.0;
+    }
+
+    fn event_indicators(&mut self, x: &Cx, out: &mut [f64]) -> Result<(), Refusal> {
+        let theta = self.shaft_angle(x);
+        out.copy_from_slice(&self.bearing().spall_edge_indicators(theta));
+        Ok(())
+    }
+
+    /// The element's outputs are functions of its inputs and θ_s alone; nothing is frozen
+    /// between events.
+    fn update_at_event(&mut self, _: &Cx) {}
 
     fn save(&self) -> ElementPayload {
         ElementPayload { time: self.time, theta_s: self.theta_s }

@@ -4,13 +4,14 @@
 //! `config.rs`; the phases, the inputs, the checks and the FMU-state frame are the
 //! driver's.
 
-use crate::bearing::Inputs;
-use crate::simulation::{Simulation, DEFAULT_TOLERANCE};
+use crate::bearing::dynamics::shaft_angle;
+use crate::bearing::{Inputs, State};
+use crate::simulation::{nominal_state, Simulation, DEFAULT_TOLERANCE};
 
 use super::core::{physics_refuses, refuse, Phase, Refusal, Status};
 use super::driver::{Context, Driver, Experiment, Io, Model};
 use super::state::{DecodeError, Decoder, Encoder};
-use super::variables::{lookup, GUID, VARIABLES};
+use super::variables::{lookup, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES};
 
 mod access;
 mod config;
@@ -53,6 +54,9 @@ pub struct Sabb {
     /// change that invalidates it (a parameter, the experiment, the load before the
     /// first step). It holds the outputs derived from its state, computed when asked for.
     sim: Option<Simulation>,
+    /// Model exchange: the shaft angle that decides which balls are over a rectangular
+    /// spall until the next event ([`Simulation::window_after`]).
+    window: Option<f64>,
 }
 
 type Cx<'a> = Context<'a, SabbInputs>;
@@ -88,6 +92,13 @@ impl Sabb {
         }
     }
 
+    /// The simulation whose time and state a host integrator sets, built first (static
+    /// equilibrium) in initialization mode.
+    fn model_exchange_simulation(&mut self, x: &Cx) -> Result<&Simulation, Refusal> {
+        self.ensure_simulation(x)?;
+        self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))
+    }
+
     /// Whether the instance has finished initialization and taken no step yet.
     fn at_initial_equilibrium(&self, x: &Cx) -> bool {
         x.phase == Phase::StepComplete && self.sim.as_ref().is_some_and(|sim| sim.time() == x.experiment.start)
@@ -97,7 +108,7 @@ impl Sabb {
 impl Model for Sabb {
     const NAME: &'static str = "sabb";
     const GUID: &'static str = GUID;
-    const CREATED: &'static str = "fmi2Instantiate: instance created (co-simulation)";
+    const CREATED: &'static str = "instance";
     const TOLERANCE_FALLBACK: Option<f64> = Some(DEFAULT_TOLERANCE);
 
     type Inputs = SabbInputs;
@@ -117,7 +128,7 @@ impl Model for Sabb {
     }
 
     fn new() -> Self {
-        Self { config: Config::default(), sim: None }
+        Self { config: Config::default(), sim: None, window: None }
     }
 
     fn settings(&self) -> &Config {
@@ -196,11 +207,61 @@ impl Model for Sabb {
         self.derivative_of(x, out)
     }
 
-    fn save(&self) -> Payload {
-        self.sim.as_ref().map(|sim| sim.snapshot().clone())
+    const STATES: &'static [u32] = &STATES;
+    const DERIVATIVES: &'static [u32] = &DERIVATIVES;
+    const EVENT_INDICATORS: usize = EVENT_INDICATORS;
+
+    fn set_time(&mut self, t: f64) {
+        if let Some(sim) = self.sim.as_mut() {
+            let y = *sim.state();
+            sim.set_point(t, y);
+        }
     }
 
-    fn check_restorable(c: &Config, simulation: &Payload) -> Result<(), Refusal> {
+    fn states(&mut self, x: &Cx, out: &mut [f64]) -> Result<(), Refusal> {
+        let sim = self.model_exchange_simulation(x)?;
+        out.copy_from_slice(sim.state().as_slice());
+        Ok(())
+    }
+
+    fn set_states(&mut self, x: &Cx, states: &[f64]) -> Result<(), Refusal> {
+        let sim = self.model_exchange_simulation(x)?;
+        let t = sim.time();
+        self.sim.as_mut().expect("just built").set_point(t, State::from_column_slice(states));
+        Ok(())
+    }
+
+    fn derivatives(&mut self, x: &Cx, out: &mut [f64]) -> Result<(), Refusal> {
+        let window = self.window;
+        let sim = self.model_exchange_simulation(x)?;
+        let f = sim.state_derivative(&bearing_inputs(&x.io.value), window);
+        out.copy_from_slice(f.as_slice());
+        Ok(())
+    }
+
+    fn nominals(&self, out: &mut [f64]) {
+        out.copy_from_slice(nominal_state(&self.config.params).as_slice());
+    }
+
+    fn event_indicators(&mut self, x: &Cx, out: &mut [f64]) -> Result<(), Refusal> {
+        let sim = self.model_exchange_simulation(x)?;
+        out.copy_from_slice(&sim.bearing().spall_edge_indicators(shaft_angle(sim.state())));
+        Ok(())
+    }
+
+    fn update_at_event(&mut self, x: &Cx) {
+        self.window = self.sim.as_ref().and_then(|sim| sim.window_after(x.io.value[3]));
+    }
+
+    fn save(&self) -> Payload {
+        Payload { simulation: self.sim.as_ref().map(|sim| sim.snapshot().clone()), window: self.window }
+    }
+
+    fn check_restorable(c: &Config, payload: &Payload) -> Result<(), Refusal> {
+        if payload.window.is_some_and(|w| !w.is_finite()) {
+            return Err(refuse("the FMU state is not valid: non-finite spall window"));
+        }
+        let simulation = &payload.simulation;
         if let Some(name) = c.integrator_setting_out_of_range() {
             return Err(refuse(format!("the FMU state is not valid: {name} is out of its range")));
         }
@@ -222,8 +283,8 @@ impl Model for Sabb {
         Ok(())
     }
 
-    fn restore(&mut self, config: &Config, simulation: &Payload) -> Result<(), Refusal> {
-        match (simulation, self.sim.as_mut()) {
+    fn restore(&mut self, config: &Config, payload: &Payload) -> Result<(), Refusal> {
+        match (&payload.simulation, self.sim.as_mut()) {
             (None, _) => self.sim = None,
             (Some(snapshot), Some(sim)) if sim.bearing().params() == &config.params => sim.restore(snapshot),
             (Some(snapshot), _) => {
@@ -233,6 +294,7 @@ impl Model for Sabb {
             }
         }
         self.config = config.clone();
+        self.window = payload.window;
         Ok(())
     }
 

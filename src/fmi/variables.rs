@@ -17,6 +17,9 @@ pub enum Causality {
     Parameter,
     /// Computed from the parameters during initialization (fixed afterwards); never set.
     CalculatedParameter,
+    /// Computed, neither input nor output: the state derivatives of model exchange that
+    /// are not outputs themselves (der(theta_s)); never set.
+    Local,
 }
 
 /// One variable as declared.

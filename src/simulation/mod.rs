@@ -218,6 +218,50 @@ impl Simulation {
         self.now.clone_from(snapshot);
     }
 
+    // ------------------------------------------------- model exchange: the host integrates
+
+    /// Takes the time and the state a host integrator sets; the step the integrator
+    /// took ahead no longer holds and is dropped.
+    pub fn set_point(&mut self, t: f64, y: State) {
+        if t != self.now.time || y != self.now.state {
+            self.now.time = t;
+            self.now.state = y;
+            self.now.stepper.restart();
+        }
+    }
+
+    /// dy/dt at the current state with inputs u. With a rectangular spall the balls over
+    /// it are those at shaft angle `window` ([`Simulation::window_after`]): the relation
+    /// is frozen between events, as model exchange asks.
+    pub fn state_derivative(&self, u: &Inputs, window: Option<f64>) -> State {
+        let problem = BearingProblem::new(&self.bearing, InputRamp::constant(*u), &self.cache);
+        let y = &self.now.state;
+        match window.filter(|_| self.bearing.spall_jumps()) {
+            Some(theta) => {
+                let problem = problem.with_spall_window(self.bearing.angles(theta));
+                let f = problem.evaluation(y, u).state_derivative(y, u);
+                self.cache.forget_spall_window();
+                f
+            }
+            None => problem.evaluation(y, u).state_derivative(y, u),
+        }
+    }
+
+    /// The shaft angle that decides which balls are over a rectangular spall from now to the
+    /// next edge a ball reaches, turning at `omega_s`: halfway to that edge (an edge less than
+    /// 1e-9 rad ahead, where an event was just located, counts as passed). `None` without
+    /// such a spall.
+    pub fn window_after(&self, omega_s: f64) -> Option<f64> {
+        if !self.bearing.spall_jumps() {
+            return None;
+        }
+        let theta = shaft_angle(&self.now.state);
+        let forward = omega_s >= 0.0;
+        let turn = self.bearing.next_spall_edge(theta, forward, 1e-9);
+        let half = if turn.is_finite() { 0.5 * turn } else { 0.0 };
+        Some(if forward { theta + half } else { theta - half })
+    }
+
     /// Advances by h: inputs follow their ramp, and are left at their value at the new time.
     /// On error (the integrator's, or an output that is not finite at the new time) the
     /// simulation is left as it was.

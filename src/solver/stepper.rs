@@ -93,6 +93,13 @@ impl<const N: usize> Stepper<N> {
         }
     }
 
+    /// The state was set from outside (a host integrator's, in model exchange): nothing
+    /// the stepper carries still holds.
+    pub fn restart(&mut self) {
+        self.jump = None;
+        self.forget_the_past();
+    }
+
     /// f jumps at the current time, which ends a stretch of [`Stepper::advance_to_stop`]:
     /// nothing is carried across it.
     fn forget_the_past(&mut self) {

@@ -122,6 +122,7 @@ impl Sabb {
             vr::RK4_STEP => c.rk4_step,
             vr::MAX_STEP => c.max_step,
             vr::TOLERANCE => c.default_tolerance,
+            vr::DER_THETA_S => x.io.value[vr::OMEGA_S as usize],
             other => match output(other) {
                 Some(out) if v.kind == Kind::Real => self.output_value(x, out)?,
                 _ => return Err(no_value_of_type(v, Kind::Real)),

@@ -67,11 +67,18 @@ impl Config {
     }
 }
 
-/// The payload of sabb's FMU state besides its [`Config`]: the simulation, if one is built.
-pub type Payload = Option<Snapshot>;
+/// The payload of sabb's FMU state besides its [`Config`]: the simulation, if one is
+/// built, and in model exchange the shaft angle at which the balls over a rectangular
+/// spall were frozen at the last event.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Payload {
+    pub simulation: Option<Snapshot>,
+    pub window: Option<f64>,
+}
 
 /// Writes the configuration and the simulation (see [`decode`]).
-pub(crate) fn encode(c: &Config, simulation: &Payload, e: &mut Encoder) {
+pub(crate) fn encode(c: &Config, payload: &Payload, e: &mut Encoder) {
+    let simulation = &payload.simulation;
     encode_params(e, &c.params, VARIABLES);
     e.i64(c.solver_kind as i64);
     e.f64(c.rk4_step);
@@ -86,6 +93,7 @@ pub(crate) fn encode(c: &Config, simulation: &Payload, e: &mut Encoder) {
         e.inputs(&s.inputs.rate);
         s.stepper.save(e);
     }
+    e.optional(payload.window);
 }
 
 /// Reads what [`encode`] wrote.
@@ -103,7 +111,8 @@ pub(crate) fn decode(d: &mut Decoder) -> Result<(Config, Payload), DecodeError> 
             Some(Snapshot { time, state, inputs, stepper })
         }
     };
-    Ok((config, simulation))
+    let window = d.optional()?;
+    Ok((config, Payload { simulation, window }))
 }
 
 #[cfg(test)]
