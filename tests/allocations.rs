@@ -1,6 +1,8 @@
 //! fmi2DoStep, fmi2GetReal, fmi2SetReal (and, on the force element,
-//! fmi2GetDirectionalDerivative) allocate nothing on the heap, on both FMUs: a counting
-//! global allocator watches the FMU's own exported functions, linked in from the crate.
+//! fmi2GetDirectionalDerivative), and the calls of a model-exchange host's integration
+//! (fmi2SetTime, fmi2SetContinuousStates, fmi2GetDerivatives, fmi2GetEventIndicators,
+//! the event iteration) allocate nothing on the heap, on both FMUs: a counting global
+//! allocator watches the FMU's own exported functions, linked in from the crate.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -162,6 +164,64 @@ fn the_force_element_exchanges_allocate_nothing() {
                 allocations, 0,
                 "σ = {sigma}, damping law {law}: {allocations} heap allocations in 200 exchanges"
             );
+            fmi2FreeInstance(c);
+        }
+    }
+}
+
+#[test]
+fn model_exchange_calls_allocate_nothing() {
+    use sabb::fmi::variables::element;
+    let functions = callbacks(quiet);
+    let name = CString::new("alloc").unwrap();
+    // sabb without a spall and with a rectangular one (its frozen window and indicators),
+    // then the element.
+    let cases: [(&str, &[(u32, f64)], usize); 3] = [
+        (sabb::fmi::variables::GUID, &[(vr::F_Y, 2000.0), (vr::E, 0.02)], 7),
+        (sabb::fmi::variables::GUID, &[(vr::F_Y, 2000.0), (vr::SPALL_OR_DEPTH, 2e-5), (vr::SPALL_IR_DEPTH, 1e-5)], 7),
+        (element::GUID, &[(element::vr::DELTA_Y, 1e-5), (element::vr::SIGMA, 1e-3)], 1),
+    ];
+    for (guid, set, nx) in cases {
+        unsafe {
+            let c = instantiate_as(&name, &functions, guid, fmi2Type_fmi2ModelExchange);
+            assert!(!c.is_null());
+            let (vrs, values): (Vec<u32>, Vec<f64>) = set.iter().copied().unzip();
+            assert_eq!(fmi2SetReal(c, vrs.as_ptr(), vrs.len(), values.as_ptr()), 0);
+            if guid == sabb::fmi::variables::GUID && set.len() == 3 {
+                assert_eq!(fmi2SetInteger(c, [vr::SPALL_PROFILE].as_ptr(), 1, [1].as_ptr()), 0);
+            }
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
+            assert_eq!(fmi2EnterInitializationMode(c), 0);
+            assert_eq!(fmi2ExitInitializationMode(c), 0);
+            let mut info: fmi2EventInfo = std::mem::zeroed();
+            assert_eq!(fmi2NewDiscreteStates(c, &mut info), 0);
+            assert_eq!(fmi2EnterContinuousTimeMode(c), 0);
+            let (mut x, mut dx, mut z, mut y) = ([0.0; 7], [0.0; 7], [0.0; 4], [0.0; 3]);
+            assert_eq!(fmi2GetContinuousStates(c, x.as_mut_ptr(), nx), 0);
+            let last = vrs[0];
+            counting(true);
+            let before = allocations();
+            let (mut enter, mut terminate) = (0, 0);
+            for n in 0..300 {
+                let t = n as f64 * 1e-5;
+                assert_eq!(fmi2SetTime(c, t), 0);
+                x[nx - 1] += 1e-3;
+                assert_eq!(fmi2SetContinuousStates(c, x.as_ptr(), nx), 0);
+                assert_eq!(fmi2SetReal(c, &last, 1, &(values[0] * (1.0 + 1e-4 * n as f64))), 0);
+                assert_eq!(fmi2GetDerivatives(c, dx.as_mut_ptr(), nx), 0);
+                assert_eq!(fmi2GetEventIndicators(c, z.as_mut_ptr(), 4), 0);
+                assert_eq!(fmi2GetReal(c, vrs.as_ptr(), 1, y.as_mut_ptr()), 0);
+                assert_eq!(fmi2CompletedIntegratorStep(c, 1, &mut enter, &mut terminate), 0);
+                if n % 50 == 49 {
+                    assert_eq!(fmi2EnterEventMode(c), 0);
+                    assert_eq!(fmi2NewDiscreteStates(c, &mut info), 0);
+                    assert_eq!(fmi2EnterContinuousTimeMode(c), 0);
+                }
+            }
+            let allocations = allocations() - before;
+            counting(false);
+            assert!(dx[..nx].iter().chain(&z).all(|v| v.is_finite()));
+            assert_eq!(allocations, 0, "{guid}: {allocations} heap allocations in 300 model-exchange rounds");
             fmi2FreeInstance(c);
         }
     }

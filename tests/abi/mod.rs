@@ -81,6 +81,16 @@ api! {
     fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
     fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
     fmi2GetStringStatus: fmi2GetStringStatusTYPE,
+    fmi2EnterEventMode: fmi2EnterEventModeTYPE,
+    fmi2NewDiscreteStates: fmi2NewDiscreteStatesTYPE,
+    fmi2EnterContinuousTimeMode: fmi2EnterContinuousTimeModeTYPE,
+    fmi2CompletedIntegratorStep: fmi2CompletedIntegratorStepTYPE,
+    fmi2SetTime: fmi2SetTimeTYPE,
+    fmi2SetContinuousStates: fmi2SetContinuousStatesTYPE,
+    fmi2GetDerivatives: fmi2GetDerivativesTYPE,
+    fmi2GetEventIndicators: fmi2GetEventIndicatorsTYPE,
+    fmi2GetContinuousStates: fmi2GetContinuousStatesTYPE,
+    fmi2GetNominalsOfContinuousStates: fmi2GetNominalsOfContinuousStatesTYPE,
 }
 
 /// One of the two FMUs: its identifier, GUID and variable table.
@@ -232,21 +242,17 @@ impl Fmu {
     }
 
     pub fn of(api: &'static Api, model: &'static Model, name: &str) -> Self {
+        Self::of_type(api, model, name, fmi2Type_fmi2CoSimulation)
+    }
+
+    /// An instance for the interface `kind` (fmi2Type).
+    pub fn of_type(api: &'static Api, model: &'static Model, name: &str, kind: fmi2Type) -> Self {
         let log = Box::<Log>::default();
         let functions = callbacks(&log);
         let name = CString::new(name).unwrap();
         let guid = CString::new(model.guid).unwrap();
-        let c = unsafe {
-            (api.fmi2Instantiate)(
-                name.as_ptr(),
-                fmi2Type_fmi2CoSimulation,
-                guid.as_ptr(),
-                std::ptr::null(),
-                &functions,
-                0,
-                0,
-            )
-        };
+        let c =
+            unsafe { (api.fmi2Instantiate)(name.as_ptr(), kind, guid.as_ptr(), std::ptr::null(), &functions, 0, 0) };
         assert!(!c.is_null(), "fmi2Instantiate returned NULL");
         Self { api, c, log, model }
     }

@@ -35,8 +35,16 @@ pub unsafe fn instantiate(name: &CStr, functions: &fmi2CallbackFunctions) -> fmi
 
 /// fmi2Instantiate of the FMU with `guid` (sabb's or the element's).
 pub unsafe fn instantiate_guid(name: &CStr, functions: &fmi2CallbackFunctions, guid: &str) -> fmi2Component {
+    unsafe { instantiate_as(name, functions, guid, fmi2Type_fmi2CoSimulation) }
+}
+
+/// fmi2Instantiate of the FMU with `guid` for the interface `kind` (fmi2Type).
+pub unsafe fn instantiate_as(
+    name: &CStr,
+    functions: &fmi2CallbackFunctions,
+    guid: &str,
+    kind: fmi2Type,
+) -> fmi2Component {
     let guid = CString::new(guid).unwrap();
-    unsafe {
-        fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), functions, 0, 0)
-    }
+    unsafe { fmi2Instantiate(name.as_ptr(), kind, guid.as_ptr(), std::ptr::null(), functions, 0, 0) }
 }
