@@ -1,12 +1,53 @@
 //! N instantiate → initialize → step → (get, serialize, restore) → free cycles through the
-//! packaged FMUs' C ABI, sabb.fmu and sabb_element.fmu: the workload of scripts/valgrind.sh.
+//! packaged FMUs' C ABI, sabb.fmu and sabb_element.fmu, each as co-simulation and as model
+//! exchange (event iteration, states, derivatives, event indicators): the workload of
+//! scripts/valgrind.sh.
 //!
 //! `cargo run --release --example lifecycle -- 10000`
 
 #[path = "../tests/abi/mod.rs"]
 mod abi;
 
-use abi::{Fmu, OK};
+use abi::{Fmu, Model, ELEMENT, OK, SABB};
+use fmi_sys::fmi2::{fmi2EventInfo, fmi2Type_fmi2ModelExchange};
+
+/// One model-exchange life cycle of `model` with `nx` states; `spall`: a rectangular one.
+fn model_exchange_cycle(model: &'static Model, nx: usize, k: usize) -> f64 {
+    let fmu = Fmu::of_type(abi::api_for(model), model, "exchange cycle", fmi2Type_fmi2ModelExchange);
+    if model.identifier == "sabb" {
+        assert_eq!(fmu.set(&[("F_y", 500.0 + (k % 100) as f64), ("spall_or_depth", 1e-5)]), OK);
+        assert_eq!(unsafe { (fmu.api.fmi2SetInteger)(fmu.c, &model.vr("spall_profile"), 1, &1) }, OK);
+    }
+    fmu.initialize();
+    let mut info: fmi2EventInfo = unsafe { std::mem::zeroed() };
+    let (mut x, mut dx, mut z) = ([0.0; 7], [0.0; 7], [0.0; 4]);
+    unsafe {
+        assert_eq!((fmu.api.fmi2NewDiscreteStates)(fmu.c, &mut info), OK);
+        assert_eq!((fmu.api.fmi2EnterContinuousTimeMode)(fmu.c), OK);
+        assert_eq!((fmu.api.fmi2GetContinuousStates)(fmu.c, x.as_mut_ptr(), nx), OK);
+        assert_eq!((fmu.api.fmi2SetTime)(fmu.c, 1e-3), OK);
+        x[nx - 1] += 0.1;
+        assert_eq!((fmu.api.fmi2SetContinuousStates)(fmu.c, x.as_ptr(), nx), OK);
+        assert_eq!((fmu.api.fmi2GetDerivatives)(fmu.c, dx.as_mut_ptr(), nx), OK);
+        assert_eq!((fmu.api.fmi2GetEventIndicators)(fmu.c, z.as_mut_ptr(), 4), OK);
+        assert_eq!((fmu.api.fmi2EnterEventMode)(fmu.c), OK);
+        assert_eq!((fmu.api.fmi2NewDiscreteStates)(fmu.c, &mut info), OK);
+    }
+    if k.is_multiple_of(10) {
+        let (s, state) = fmu.get_state();
+        assert_eq!(s, OK);
+        let bytes = fmu.serialize(state);
+        let (s, copy) = fmu.deserialize(&bytes);
+        assert_eq!(s, OK);
+        assert_eq!(fmu.set_state(copy), OK);
+        // A refused call and its message, then a reset.
+        assert_eq!(unsafe { (fmu.api.fmi2GetDerivatives)(fmu.c, dx.as_mut_ptr(), nx + 1) }, abi::ERROR);
+        assert_eq!(fmu.reset(), OK);
+    } else {
+        assert_eq!(unsafe { (fmu.api.fmi2Terminate)(fmu.c) }, OK);
+    }
+    dx[nx - 1] + z[0]
+}
 
 fn main() {
     let cycles: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(10_000);
@@ -49,6 +90,8 @@ fn main() {
             assert_eq!(s, OK);
             assert_eq!(element.set_state(copy), OK);
         }
+        drop(element);
+        checksum += model_exchange_cycle(&SABB, 7, k) + model_exchange_cycle(&ELEMENT, 1, k);
     }
     println!("{cycles} cycles, checksum {checksum:.6e}");
 }

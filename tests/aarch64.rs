@@ -15,7 +15,10 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use abi::{Model, ELEMENT, SABB};
-use masters::{check_outputs, check_state_exchange, compile_master, extract_binary, root, rows, run, Rows};
+use masters::{
+    check_outputs, check_outputs_of, check_state_exchange, compile_master, extract_binary, model_exchange_experiments,
+    root, rows, run, Rows,
+};
 
 const TARGET: &str = "aarch64-unknown-linux-gnu";
 const CROSS_GCC: &str = "aarch64-linux-gnu-gcc";
@@ -78,6 +81,13 @@ fn aarch64_under_qemu_gives_the_outputs_of_linux64() {
     // multiply-adds, the sines from the crate's own portable code); held to 1e-12.
     for (what, identical) in check_outputs(master) {
         println!("{what}: bit for bit: {identical}");
+    }
+}
+
+#[test]
+fn aarch64_under_qemu_gives_the_model_exchange_of_x86_64() {
+    for (what, identical) in check_outputs_of(model_exchange_experiments(), master) {
+        println!("{what}: bit-identical {identical}");
     }
 }
 

@@ -1,6 +1,8 @@
-//! Random call sequences with random values through the C ABI of both FMUs (proptest), checking what
-//! must hold whatever a master does: no crash, no fmi2Fatal, never fmi2OK with a
-//! non-finite output, every fmi2Error explained, and fmi2Reset always recovers.
+//! Random call sequences with random values through the C ABI of both FMUs, as
+//! co-simulation and as model exchange (proptest), checking what must hold whatever a
+//! master or a host integrator does: no crash, no fmi2Fatal, never fmi2OK with a
+//! non-finite output or derivative, every fmi2Error explained, and fmi2Reset always
+//! recovers. The calls of both interfaces are drawn on instances of both.
 //!
 //! The test suite runs a short campaign plus the corpus in tests/fuzz_corpus/; the long
 //! run is `SABB_FUZZ_SECONDS=600 cargo test --release --test fuzz -- --nocapture`
@@ -37,6 +39,20 @@ enum Call {
     Status(u32),
     NullGet,
     Directional(u32, u32, f64),
+    // Model exchange.
+    EnterEventMode,
+    NewDiscreteStates,
+    EnterContinuousTimeMode,
+    CompletedIntegratorStep,
+    SetTime(f64),
+    /// State k moved by the value.
+    SetState(usize, f64),
+    /// States and derivatives read, then one explicit Euler step of h taken by the host.
+    EulerStep(f64),
+    GetIndicators,
+    GetNominals,
+    /// A state vector of the wrong length.
+    WrongLength(usize),
 }
 
 fn value() -> impl Strategy<Value = f64> {
@@ -77,13 +93,35 @@ fn call() -> impl Strategy<Value = Call> {
         1 => (0u32..6).prop_map(Call::Status),
         1 => Just(Call::NullGet),
         1 => (vr.clone(), vr.clone(), value()).prop_map(|(u, k, x)| Call::Directional(u, k, x)),
+        1 => Just(Call::EnterEventMode),
+        1 => Just(Call::NewDiscreteStates),
+        1 => Just(Call::EnterContinuousTimeMode),
+        1 => Just(Call::CompletedIntegratorStep),
+        1 => value().prop_map(Call::SetTime),
+        2 => (0usize..7, value()).prop_map(|(k, x)| Call::SetState(k, x)),
+        4 => prop_oneof![Just(1e-6), Just(1e-5), 1e-7..1e-3f64].prop_map(Call::EulerStep),
+        1 => Just(Call::GetIndicators),
+        1 => Just(Call::GetNominals),
+        1 => (0usize..9).prop_map(Call::WrongLength),
     ]
 }
 
 /// Runs a sequence on a fresh instance of `model`; returns the number of calls made.
-fn execute(model: &'static Model, calls: &[Call]) -> Result<usize, TestCaseError> {
-    let f = Fmu::of(api_for(model), model, "fuzz");
+/// The number of continuous states of `model`.
+fn nx(model: &Model) -> usize {
+    if model.identifier == "sabb" {
+        7
+    } else {
+        1
+    }
+}
+
+fn execute(model: &'static Model, kind: fmi2Type, calls: &[Call]) -> Result<usize, TestCaseError> {
+    let f = Fmu::of_type(api_for(model), model, "fuzz", kind);
     let api = f.api;
+    let n = nx(model);
+    let mut info: fmi2EventInfo = unsafe { std::mem::zeroed() };
+    let (mut x, mut dx, mut z) = ([0.0; 8], [0.0; 8], [0.0; 4]);
     let outputs = model.real_outputs();
     let mut saved: fmi2FMUstate = null_mut();
     let mut made = 0;
@@ -168,6 +206,53 @@ fn execute(model: &'static Model, calls: &[Call]) -> Result<usize, TestCaseError
                     }
                     s
                 }
+                Call::EnterEventMode => (api.fmi2EnterEventMode)(f.c),
+                Call::NewDiscreteStates => (api.fmi2NewDiscreteStates)(f.c, &mut info),
+                Call::EnterContinuousTimeMode => (api.fmi2EnterContinuousTimeMode)(f.c),
+                Call::CompletedIntegratorStep => {
+                    let (mut enter, mut terminate) = (0, 0);
+                    (api.fmi2CompletedIntegratorStep)(f.c, 1, &mut enter, &mut terminate)
+                }
+                Call::SetTime(t) => (api.fmi2SetTime)(f.c, *t),
+                Call::SetState(k, value) => {
+                    let s = (api.fmi2GetContinuousStates)(f.c, x.as_mut_ptr(), n);
+                    if s != OK {
+                        s
+                    } else {
+                        x[k % n] += value;
+                        (api.fmi2SetContinuousStates)(f.c, x.as_ptr(), n)
+                    }
+                }
+                Call::EulerStep(h) => {
+                    let mut s = (api.fmi2GetContinuousStates)(f.c, x.as_mut_ptr(), n);
+                    if s == OK {
+                        s = (api.fmi2GetDerivatives)(f.c, dx.as_mut_ptr(), n);
+                    }
+                    if s == OK {
+                        prop_assert!(dx[..n].iter().all(|d| d.is_finite()), "fmi2OK with derivatives {:?}", &dx[..n]);
+                        for k in 0..n {
+                            x[k] += h * dx[k];
+                        }
+                        // A host's step that overflows is the host's affair: the FMU refuses it.
+                        s = (api.fmi2SetContinuousStates)(f.c, x.as_ptr(), n);
+                    }
+                    s
+                }
+                Call::GetIndicators => {
+                    let s = (api.fmi2GetEventIndicators)(f.c, z.as_mut_ptr(), 4);
+                    if s == OK {
+                        prop_assert!(z.iter().all(|v| v.is_finite()), "fmi2OK with indicators {:?}", z);
+                    }
+                    s
+                }
+                Call::GetNominals => (api.fmi2GetNominalsOfContinuousStates)(f.c, x.as_mut_ptr(), n),
+                Call::WrongLength(m) => {
+                    let s = (api.fmi2GetDerivatives)(f.c, dx.as_mut_ptr(), *m);
+                    if *m != n {
+                        prop_assert!(s != OK, "fmi2GetDerivatives took nx = {}", m);
+                    }
+                    s
+                }
             }
         };
         made += 1;
@@ -180,7 +265,15 @@ fn execute(model: &'static Model, calls: &[Call]) -> Result<usize, TestCaseError
     // Whatever happened, reset recovers the instance.
     prop_assert_eq!(f.reset(), OK);
     f.initialize();
-    prop_assert_eq!(f.step(0.0, 1e-3), OK);
+    if kind == fmi2Type_fmi2ModelExchange {
+        unsafe {
+            prop_assert_eq!((api.fmi2NewDiscreteStates)(f.c, &mut info), OK);
+            prop_assert_eq!((api.fmi2EnterContinuousTimeMode)(f.c), OK);
+            prop_assert_eq!((api.fmi2GetDerivatives)(f.c, dx.as_mut_ptr(), n), OK);
+        }
+    } else {
+        prop_assert_eq!(f.step(0.0, 1e-3), OK);
+    }
     if !saved.is_null() {
         unsafe { (api.fmi2FreeFMUstate)(f.c, &mut saved) };
     }
@@ -202,9 +295,10 @@ fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
         let counter = std::cell::Cell::new(0u64);
         let made = std::cell::Cell::new(0u64);
         let model: &'static Model = if round % 2 == 0 { &SABB } else { &ELEMENT };
+        let kind = if round % 4 < 2 { fmi2Type_fmi2CoSimulation } else { fmi2Type_fmi2ModelExchange };
         runner
             .run(&strategy, |seq| {
-                let n = execute(model, &seq)?;
+                let n = execute(model, kind, &seq)?;
                 counter.set(counter.get() + 1);
                 made.set(made.get() + n as u64);
                 Ok(())
@@ -212,10 +306,11 @@ fn campaign(cases: u32, seconds: Option<f64>) -> (u64, u64) {
             .unwrap_or_else(|e| panic!("fuzz failure in round {round}: {e}"));
         sequences += counter.get();
         calls += made.get();
-        // Two rounds at least: sabb.fmu, then sabb_element.fmu.
+        // Four rounds at least: sabb.fmu, then sabb_element.fmu, as co-simulation, then
+        // as model exchange.
         match seconds {
             Some(s) if start.elapsed().as_secs_f64() < s => continue,
-            _ if round == 0 => continue,
+            _ if round < 3 => continue,
             _ => break,
         }
     }
@@ -254,6 +349,16 @@ fn parse(line: &str) -> Option<Call> {
         "status" => Call::Status(num() as u32),
         "null_get" => Call::NullGet,
         "directional" => Call::Directional(num() as u32, num() as u32, num()),
+        "enter_event_mode" => Call::EnterEventMode,
+        "new_discrete_states" => Call::NewDiscreteStates,
+        "enter_continuous_time_mode" => Call::EnterContinuousTimeMode,
+        "completed_integrator_step" => Call::CompletedIntegratorStep,
+        "set_time" => Call::SetTime(num()),
+        "set_state" => Call::SetState(num() as usize, num()),
+        "euler_step" => Call::EulerStep(num()),
+        "get_indicators" => Call::GetIndicators,
+        "get_nominals" => Call::GetNominals,
+        "wrong_length" => Call::WrongLength(num() as usize),
         other => panic!("unknown corpus call {other}"),
     })
 }
@@ -269,7 +374,10 @@ fn the_corpus_replays_cleanly() {
         let calls: Vec<Call> =
             text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')).filter_map(parse).collect();
         for model in [&SABB, &ELEMENT] {
-            execute(model, &calls).unwrap_or_else(|e| panic!("{} on {}: {e}", file.display(), model.identifier));
+            for kind in [fmi2Type_fmi2CoSimulation, fmi2Type_fmi2ModelExchange] {
+                execute(model, kind, &calls)
+                    .unwrap_or_else(|e| panic!("{} on {} ({kind}): {e}", file.display(), model.identifier));
+            }
         }
     }
 }

@@ -15,7 +15,10 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use abi::{Model, ELEMENT, SABB};
-use masters::{check_outputs, check_state_exchange, compile_master, extract_binary, root, rows, run, Rows};
+use masters::{
+    check_outputs, check_outputs_of, check_state_exchange, compile_master, extract_binary, model_exchange_experiments,
+    root, rows, run, Rows,
+};
 
 const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc-win32";
 
@@ -89,6 +92,11 @@ fn win64_binaries_import_only_system_dlls() {
 #[test]
 fn win64_under_wine_gives_the_outputs_of_linux64() {
     check_outputs(master);
+}
+
+#[test]
+fn win64_under_wine_gives_the_model_exchange_of_linux64() {
+    check_outputs_of(model_exchange_experiments(), master);
 }
 
 #[test]

@@ -11,7 +11,11 @@
  * out:  Real outputs printed at every communication point, "t,v1,v2,..." with %.17g;
  * save: after STEPS steps, the serialized FMU state is written to FILE;
  * load: right after initialization, the FMU state in FILE is restored and the run goes on
- *       from its time.
+ *       from its time;
+ * me:N@NX: the FMU as model exchange with NX continuous states (the model description
+ *       says how many), integrated by classical RK4 with N steps per communication
+ *       step (the ramps set at every stage's time); where one of its 4 event
+ *       indicators changed sign over a step, an event iteration follows it.
  * Exit status 0 when every call returned fmi2OK. */
 #include <stdarg.h>
 #include <stdio.h>
@@ -62,6 +66,15 @@ typedef fmi2Status (*Serialize)(fmi2Component, fmi2FMUstate, fmi2Byte *, size_t)
 typedef fmi2Status (*Deserialize)(fmi2Component, const fmi2Byte *, size_t, fmi2FMUstate *);
 typedef fmi2Status (*RealStatus)(fmi2Component, int, fmi2Real *);
 typedef void (*FreeInstance)(fmi2Component);
+typedef struct {
+    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    fmi2Real nextEventTime;
+} fmi2EventInfo;
+typedef fmi2Status (*NewDiscreteStates)(fmi2Component, fmi2EventInfo *);
+typedef fmi2Status (*SetTime)(fmi2Component, fmi2Real);
+typedef fmi2Status (*SetStates)(fmi2Component, const fmi2Real *, size_t);
+typedef fmi2Status (*GetArray)(fmi2Component, fmi2Real *, size_t);
 
 static void logger(void *env, fmi2String name, fmi2Status status, fmi2String category, fmi2String message, ...) {
     (void)env;
@@ -92,6 +105,51 @@ static size_t parse_list(const char *text, fmi2ValueReference *vrs, fmi2Real *va
 }
 
 static int failed = 0;
+
+/* Model exchange: the FMU's functions, its state vector and its event indicators. */
+#define NX 16
+#define NZ 8
+static SetTime me_set_time;
+static SetStates me_set_states;
+static GetArray me_derivatives, me_states, me_indicators;
+static SetReal me_set_real;
+static size_t nx, nz;
+
+/* The ramps at time t. */
+static fmi2Status set_ramps(fmi2Component c, double t) {
+    for (size_t i = 0; i < n_ramp; i++) {
+        fmi2Real value = ramp_rate[i] * t;
+        fmi2Status s = me_set_real(c, &ramp_vr[i], 1, &value);
+        if (s) return s;
+    }
+    return 0;
+}
+
+/* dx/dt at (t, x). */
+static fmi2Status derivative(fmi2Component c, double t, const fmi2Real *x, fmi2Real *dx) {
+    fmi2Status s = me_set_time(c, t);
+    if (!s) s = set_ramps(c, t);
+    if (!s) s = me_set_states(c, x, nx);
+    if (!s) s = me_derivatives(c, dx, nx);
+    return s;
+}
+
+/* One classical RK4 step of length h from t. */
+static fmi2Status rk4(fmi2Component c, double t, double h, fmi2Real *x) {
+    fmi2Real k1[NX], k2[NX], k3[NX], k4[NX], y[NX];
+    fmi2Status s = derivative(c, t, x, k1);
+    for (size_t i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k1[i];
+    if (!s) s = derivative(c, t + 0.5 * h, y, k2);
+    for (size_t i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k2[i];
+    if (!s) s = derivative(c, t + 0.5 * h, y, k3);
+    for (size_t i = 0; i < nx; i++) y[i] = x[i] + h * k3[i];
+    if (!s) s = derivative(c, t + h, y, k4);
+    for (size_t i = 0; i < nx; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    if (!s) s = me_set_time(c, t + h);
+    if (!s) s = set_ramps(c, t + h);
+    if (!s) s = me_set_states(c, x, nx);
+    return s;
+}
 #define CHECK(call)                                                         \
     do {                                                                    \
         fmi2Status s_ = (call);                                             \
@@ -110,7 +168,7 @@ int main(int argc, char **argv) {
     const char *guid = argv[2];
     double stop = strtod(argv[3], NULL), h = strtod(argv[4], NULL);
     const char *save_file = NULL, *load_file = NULL;
-    long save_at = -1;
+    long save_at = -1, me_steps = 0;
     for (int i = 5; i < argc; i++) {
         if (!strncmp(argv[i], "set:", 4)) n_set = parse_list(argv[i] + 4, set_vr, set_value);
         else if (!strncmp(argv[i], "ramp:", 5)) n_ramp = parse_list(argv[i] + 5, ramp_vr, ramp_rate);
@@ -124,6 +182,12 @@ int main(int argc, char **argv) {
             save_file = path;
             save_at = strtol(at + 1, NULL, 10);
         } else if (!strncmp(argv[i], "load:", 5)) load_file = argv[i] + 5;
+        else if (!strncmp(argv[i], "me:", 3)) {
+            char *at;
+            me_steps = strtol(argv[i] + 3, &at, 10);
+            if (*at != '@') return 1;
+            nx = (size_t)strtoul(at + 1, NULL, 10);
+        }
     }
     void *lib = LOAD(argv[1]);
     if (!lib) {
@@ -148,7 +212,9 @@ int main(int argc, char **argv) {
     F(RealStatus, fmi2GetRealStatus)
     F(FreeInstance, fmi2FreeInstance)
     fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
-    fmi2Component c = fmi2Instantiate("master", 1 /* fmi2CoSimulation */, guid, "", &callbacks, 0, 0);
+    int me = me_steps > 0;
+    fmi2Component c = fmi2Instantiate("master", me ? 0 /* fmi2ModelExchange */ : 1 /* fmi2CoSimulation */, guid, "",
+                                      &callbacks, 0, 0);
     if (!c) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 1;
@@ -157,6 +223,30 @@ int main(int argc, char **argv) {
     CHECK(fmi2EnterInitializationMode(c));
     if (n_set) CHECK(fmi2SetReal(c, set_vr, n_set, set_value));
     CHECK(fmi2ExitInitializationMode(c));
+    fmi2Real x[NX], z[NZ], z_before[NZ];
+    fmi2EventInfo info;
+    F(NewDiscreteStates, fmi2NewDiscreteStates)
+    F(Simple, fmi2EnterEventMode)
+    F(Simple, fmi2EnterContinuousTimeMode)
+    if (me) {
+        F(SetTime, fmi2SetTime)
+        F(SetStates, fmi2SetContinuousStates)
+        F(GetArray, fmi2GetDerivatives)
+        F(GetArray, fmi2GetContinuousStates)
+        F(GetArray, fmi2GetEventIndicators)
+        me_set_time = fmi2SetTime;
+        me_set_states = fmi2SetContinuousStates;
+        me_derivatives = fmi2GetDerivatives;
+        me_states = fmi2GetContinuousStates;
+        me_indicators = fmi2GetEventIndicators;
+        me_set_real = fmi2SetReal;
+        nz = 4;
+        if (nx == 0 || nx > NX || load_file || save_file) return 1;
+        CHECK(fmi2NewDiscreteStates(c, &info));
+        CHECK(fmi2EnterContinuousTimeMode(c));
+        CHECK(fmi2GetContinuousStates(c, x, nx));
+        CHECK(fmi2GetEventIndicators(c, z_before, nz));
+    }
     long first = 0;
     if (load_file) {
         FILE *f = fopen(load_file, "rb");
@@ -179,7 +269,7 @@ int main(int argc, char **argv) {
             fmi2Real value = ramp_rate[i] * t;
             fmi2Integer order = 1;
             CHECK(fmi2SetReal(c, &ramp_vr[i], 1, &value));
-            CHECK(fmi2SetRealInputDerivatives(c, &ramp_vr[i], 1, &order, &ramp_rate[i]));
+            if (!me) CHECK(fmi2SetRealInputDerivatives(c, &ramp_vr[i], 1, &order, &ramp_rate[i]));
         }
         if (n_out) CHECK(fmi2GetReal(c, out_vr, n_out, values));
         printf("%.17g", t);
@@ -197,7 +287,20 @@ int main(int argc, char **argv) {
             fclose(f);
             free(bytes);
         }
-        if (k < steps) CHECK(fmi2DoStep(c, t, h, 1));
+        if (k < steps && !me) CHECK(fmi2DoStep(c, t, h, 1));
+        for (long j = 0; k < steps && me && j < me_steps; j++) {
+            double hs = h / me_steps;
+            CHECK(rk4(c, t + j * hs, hs, x));
+            CHECK(me_indicators(c, z, nz));
+            int crossed = 0;
+            for (size_t i = 0; i < nz; i++) crossed |= (z[i] > 0) != (z_before[i] > 0);
+            if (crossed) {
+                CHECK(fmi2EnterEventMode(c));
+                CHECK(fmi2NewDiscreteStates(c, &info));
+                CHECK(fmi2EnterContinuousTimeMode(c));
+            }
+            memcpy(z_before, z, sizeof z);
+        }
     }
     CHECK(fmi2Terminate(c));
     fmi2FreeInstance(c);

@@ -20,10 +20,12 @@ pub fn run(command: &mut Command) -> String {
 }
 
 /// Compiles the master with `gcc` (a host or cross compiler) into `out`, warnings as
-/// errors, with `extra` flags at the end.
+/// errors, with `extra` flags at the end. No fused multiply-adds: gcc contracts a*b + c
+/// on aarch64 by default, and the master's own RK4 (model exchange) would then round
+/// differently on each platform (measured: 3e-10 of the signal).
 pub fn compile_master(gcc: &str, out: &Path, extra: &[&str]) {
     run(Command::new(gcc)
-        .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
+        .args(["-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-o"])
         .arg(out)
         .arg(root().join("tests/c_master/master.c"))
         .args(extra));
@@ -78,6 +80,8 @@ pub struct Experiment {
     pub step: f64,
     pub set: String,
     pub ramp: String,
+    /// Model exchange: the master's `me:N@NX` (RK4 steps per communication step, states).
+    pub model_exchange: Option<String>,
 }
 
 pub fn experiments() -> Vec<Experiment> {
@@ -95,6 +99,7 @@ pub fn experiments() -> Vec<Experiment> {
         step: 1e-3,
         set,
         ramp,
+        model_exchange: None,
     };
     vec![
         e("sabb default experiment", &SABB, 1.0, String::new(), String::new()),
@@ -104,6 +109,19 @@ pub fn experiments() -> Vec<Experiment> {
         e("sabb with spalls", &SABB, 0.5, list(&SABB, &spalled), speed(&SABB)),
         e("sabb_element with an inner spall", &ELEMENT, 2.0, list(&ELEMENT, &spalled_journal), speed(&ELEMENT)),
     ]
+}
+
+/// The same experiments as model exchange, the master's RK4 integrating (5 µs steps for
+/// sabb's 7 states, inside explicit RK4's stability limit in both regimes; one step per
+/// communication step for the element's θ_s, which it integrates exactly): 0.2 s of each.
+pub fn model_exchange_experiments() -> Vec<Experiment> {
+    experiments()
+        .into_iter()
+        .map(|e| {
+            let me = if e.model.identifier == "sabb" { "me:200@7" } else { "me:1@1" };
+            Experiment { stop: 0.2, model_exchange: Some(me.into()), ..e }
+        })
+        .collect()
 }
 
 impl Experiment {
@@ -117,6 +135,7 @@ impl Experiment {
             args.push(format!("ramp:{}", self.ramp));
         }
         args.push(format!("out:{}", outputs(self.model)));
+        args.extend(self.model_exchange.clone());
         args.extend_from_slice(extra);
         args
     }
@@ -131,7 +150,15 @@ impl Experiment {
 /// the platform under test rather than linux64): equal to 1e-12. Returns, per
 /// experiment, whether they were equal bit for bit.
 pub fn check_outputs(master: impl Fn(bool, &Model, &[String]) -> Rows) -> Vec<(&'static str, bool)> {
-    experiments()
+    check_outputs_of(experiments(), master)
+}
+
+/// [`check_outputs`] of `experiments`.
+pub fn check_outputs_of(
+    experiments: Vec<Experiment>,
+    master: impl Fn(bool, &Model, &[String]) -> Rows,
+) -> Vec<(&'static str, bool)> {
+    experiments
         .into_iter()
         .map(|e| {
             let args = e.arguments(&[]);
