@@ -89,6 +89,10 @@ struct Variable {
     derivative_of: Option<String>,
     /// The nominal value of a Real (for a state: the scale of its absolute tolerance).
     nominal: Option<f64>,
+    /// For an output: the physical quantity it is (`displacement`, …); consecutive
+    /// outputs of one quantity are its components 0, 1, 2, … (x, y, z; a 3×3 matrix row
+    /// by row). The FMU's `Quantity` and its map from value reference are generated.
+    quantity: Option<String>,
 }
 
 impl Variable {
@@ -145,6 +149,32 @@ fn f64_literal(v: &toml::Value) -> String {
 
 fn float_literal(v: &Option<toml::Value>) -> String {
     v.as_ref().map_or("None".into(), |v| format!("Some({})", f64_literal(v)))
+}
+
+/// `restoring_force` as a Rust variant name, `RestoringForce`.
+fn camel(name: &str) -> String {
+    name.split('_').map(|w| w[..1].to_uppercase() + &w[1..]).collect()
+}
+
+/// The outputs' quantities, each once in the table's order, and each output with its
+/// quantity and component.
+fn quantities(spec: &Spec) -> (Vec<String>, Vec<(&Variable, String, usize)>) {
+    let (mut names, mut outputs) = (Vec::<String>::new(), Vec::new());
+    let mut previous: Option<(&str, usize)> = None;
+    for v in spec.variable.iter().filter(|v| v.causality == "output") {
+        let q = v.quantity.as_deref().unwrap_or_else(|| panic!("output {} has no quantity", v.name));
+        let component = match previous {
+            Some((p, c)) if p == q => c + 1,
+            _ => {
+                assert!(!names.iter().any(|n| n == q), "the components of {q} must be consecutive ({})", v.name);
+                names.push(q.to_string());
+                0
+            }
+        };
+        previous = Some((q, component));
+        outputs.push((v, camel(q), component));
+    }
+    (names, outputs)
 }
 
 /// The Rust constant of a variable's name: `der(theta_s)` is `DER_THETA_S`.
@@ -393,6 +423,27 @@ fn rust(spec: &Spec, guid: &str) -> String {
     writeln!(out, "pub const STATES: [u32; {}] = [{}];", states.len(), states.join(", ")).unwrap();
     writeln!(out, "/// Model exchange: the value references of their derivatives, in the same order.").unwrap();
     writeln!(out, "pub const DERIVATIVES: [u32; {}] = [{}];", ders.len(), ders.join(", ")).unwrap();
+    let (names, outputs) = quantities(spec);
+    writeln!(out, "/// The physical quantities of the outputs (the table's `quantity`).").unwrap();
+    writeln!(out, "#[derive(Clone, Copy, Debug, PartialEq, Eq)]\npub enum Quantity {{").unwrap();
+    for q in &names {
+        writeln!(out, "    {},", camel(q)).unwrap();
+    }
+    writeln!(out, "}}").unwrap();
+    writeln!(out, "/// The quantity and component of the output with value reference `vr`, if it is one.").unwrap();
+    writeln!(out, "#[inline]\npub fn output(vr: u32) -> Option<(Quantity, usize)> {{\n    Some(match vr {{").unwrap();
+    for (v, q, c) in &outputs {
+        writeln!(out, "        {} => (Quantity::{q}, {c}),", v.vr).unwrap();
+    }
+    writeln!(out, "        _ => return None,\n    }})\n}}").unwrap();
+    writeln!(out, "/// The variable that is the time derivative of the variable `vr` (`derivative_of`), if any.")
+        .unwrap();
+    writeln!(out, "#[inline]\npub fn derivative_of(vr: u32) -> Option<u32> {{\n    Some(match vr {{").unwrap();
+    for (index, d, state) in &derivatives {
+        let _ = index;
+        writeln!(out, "        {} => {},", spec.variable[state - 1].vr, d.vr).unwrap();
+    }
+    writeln!(out, "        _ => return None,\n    }})\n}}").unwrap();
     writeln!(out, "/// Model exchange: numberOfEventIndicators.").unwrap();
     writeln!(out, "pub const EVENT_INDICATORS: usize = {};", spec.model.event_indicators).unwrap();
     writeln!(out, "/// The log categories of modelDescription.xml, in order.").unwrap();

@@ -12,7 +12,9 @@ use crate::bearing::{Bearing, BearingParams, ContactSummary, ElementForce, Eleme
 use super::core::{check_settable, physics_refuses, refuse, variable, Interface, Outcome, Phase, Refusal, Status};
 use super::driver::{Context, Driver, Experiment, Io, Model};
 use super::state::{decode_params, encode_params, DecodeError, Decoder, Encoder};
-use super::variables::element::{lookup, start, vr, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES};
+use super::variables::element::{
+    derivative_of, lookup, output, start, vr, Quantity, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES,
+};
 use super::variables::{Causality, Kind, VariableInfo};
 
 /// The element's seven inputs, in the order of their value references.
@@ -196,44 +198,41 @@ impl Element {
     /// The Real output `r` at inputs `u` and shaft angle θ_s, from scratch: what the
     /// central differences evaluate.
     fn output_at(bearing: &Bearing, u: &[f64; INPUTS], theta: f64, r: u32) -> f64 {
+        let Some((quantity, c)) = output(r) else { return f64::NAN };
         let (q, v, angles) = (displacement(u), velocity(u), bearing.angles(theta));
         let e = bearing.element_forces(&q, &v, &angles);
-        Self::force_output(&e.force(), r)
-            .or_else(|| Self::stiffness_output(&e, r))
-            .or_else(|| match r {
-                vr::THETA_S => Some(theta),
-                vr::OMEGA_C => Some(bearing.cage_speed(u[6])),
-                vr::Q_MAX => Some(bearing.contact_summary(&q, &angles).max_load),
-                _ => None,
-            })
-            .unwrap_or(f64::NAN)
+        Self::force_output(&e.force(), quantity, c).or_else(|| Self::stiffness_output(&e, quantity, c)).unwrap_or_else(
+            || match quantity {
+                Quantity::ShaftAngle => theta,
+                Quantity::CageSpeed => bearing.cage_speed(u[6]),
+                Quantity::MaxContactLoad => bearing.contact_summary(&q, &angles).max_load,
+                _ => f64::NAN,
+            },
+        )
     }
 
-    /// The outputs that come from the forces alone.
-    fn force_output(e: &ElementForce, r: u32) -> Option<f64> {
-        let i = |first: u32| (r - first) as usize;
-        Some(match r {
-            vr::FB_X..=vr::FB_Z => e.restoring_force[i(vr::FB_X)],
-            vr::FT_X..=vr::FT_Z => e.transmitted_force[i(vr::FT_X)],
-            vr::CT_XX..=vr::CT_ZZ => {
-                let (row, column) = (i(vr::CT_XX) / 3, i(vr::CT_XX) % 3);
-                if row == column {
-                    e.damping[row]
-                } else {
-                    0.0
-                }
-            }
+    /// Component `c` of the outputs that come from the forces alone.
+    fn force_output(e: &ElementForce, quantity: Quantity, c: usize) -> Option<f64> {
+        Some(match quantity {
+            Quantity::RestoringForce => e.restoring_force[c],
+            Quantity::TransmittedForce => e.transmitted_force[c],
+            // ct_ij, row by row: the damping is diagonal.
+            Quantity::Damping if c / 3 == c % 3 => e.damping[c / 3],
+            Quantity::Damping => 0.0,
             _ => return None,
         })
     }
 
-    /// The stiffness outputs kt_ij = ∂Ft_i/∂δ_j.
-    fn stiffness_output(e: &ElementForces, r: u32) -> Option<f64> {
-        match r {
-            vr::KT_XX..=vr::KT_ZZ => {
-                let i = (r - vr::KT_XX) as usize;
-                Some(e.stiffness[(i / 3, i % 3)])
-            }
+    /// The stiffness outputs kt_ij = ∂Ft_i/∂δ_j, row by row.
+    fn stiffness_output(e: &ElementForces, quantity: Quantity, c: usize) -> Option<f64> {
+        (quantity == Quantity::Stiffness).then(|| e.stiffness[(c / 3, c % 3)])
+    }
+
+    /// Where output `r`'s derivatives along the forces' are: F_b first, then F_t.
+    fn force_index(r: u32) -> Option<usize> {
+        match output(r)? {
+            (Quantity::RestoringForce, c) => Some(c),
+            (Quantity::TransmittedForce, c) => Some(3 + c),
             _ => None,
         }
     }
@@ -242,13 +241,13 @@ impl Element {
     /// known, else by a central difference along that trajectory.
     fn derivative_of(&mut self, x: &Cx, r: u32) -> f64 {
         let omega = x.io.value[vr::OMEGA_S as usize];
-        match r {
-            vr::THETA_S => return omega,
-            vr::OMEGA_C => {
-                let rate = x.io.rate[vr::OMEGA_S as usize];
-                return self.bearing().cage_speed(rate);
-            }
-            _ => {}
+        // The variable the table declares its derivative (θ_s' = ω_s), and ω_c' = ratio·ω_s'.
+        if let Some(d) = derivative_of(r).and_then(lookup) {
+            return self.real(x, d).unwrap_or(f64::NAN);
+        }
+        if let Some((Quantity::CageSpeed, _)) = output(r) {
+            let rate = x.io.rate[vr::OMEGA_S as usize];
+            return self.bearing().cage_speed(rate);
         }
         let (u, rates, theta) = (x.io.value, x.io.rate, self.shaft_angle(x));
         let at = |bearing: &Bearing, dt: f64| {
@@ -268,16 +267,17 @@ impl Element {
     /// damping outputs and Q_max.
     fn derivative_along(&mut self, x: &Cx, r: u32, seed: &[f64; INPUTS]) -> f64 {
         let dw = seed[vr::OMEGA_S as usize];
-        match r {
-            vr::FB_X..=vr::FT_Z => self.force_derivatives(x, seed)[(r - vr::FB_X) as usize],
-            vr::THETA_S => 0.0,
-            vr::OMEGA_C => self.bearing().cage_speed(dw),
+        if let Some(i) = Self::force_index(r) {
+            return self.force_derivatives(x, seed)[i];
+        }
+        match output(r) {
+            Some((Quantity::ShaftAngle, _)) => 0.0,
+            Some((Quantity::CageSpeed, _)) => self.bearing().cage_speed(dw),
             _ => self.difference_derivative(x, r, seed),
         }
     }
 
-    /// ∂F_b and ∂F_t along the seed, exact: K_t·dq, and K·dq + C·dv, in the order of their
-    /// value references (F_b,x … F_t,z).
+    /// ∂F_b and ∂F_t along the seed, exact: K_t·dq, and K·dq + C·dv (F_b,x … F_t,z).
     fn force_derivatives(&mut self, x: &Cx, seed: &[f64; INPUTS]) -> [f64; 6] {
         let (dq, dv) = (displacement(seed), velocity(seed));
         let e = self.derivatives(x);
@@ -352,25 +352,29 @@ impl Element {
             return Ok(value);
         }
         let r = v.vr;
-        if let Some(value) = Self::force_output(&self.evaluated(x).force, r) {
-            return Ok(value);
-        }
-        if (vr::KT_XX..=vr::KT_ZZ).contains(&r) {
-            let d = self.derivatives(x);
-            return Ok(Self::stiffness_output(d, r).expect("a stiffness output"));
+        if let Some((quantity, c)) = output(r) {
+            if let Some(value) = Self::force_output(&self.evaluated(x).force, quantity, c) {
+                return Ok(value);
+            }
+            return Ok(match quantity {
+                Quantity::Stiffness => {
+                    Self::stiffness_output(self.derivatives(x), quantity, c).expect("a stiffness output")
+                }
+                Quantity::ShaftAngle => self.shaft_angle(x),
+                Quantity::CageSpeed => {
+                    let omega = x.io.value[vr::OMEGA_S as usize];
+                    self.bearing().cage_speed(omega)
+                }
+                Quantity::MaxContactLoad => self.summary(x).max_load,
+                _ => return Err(refuse(format!("value reference {r} ({}) has no Real value", v.name))),
+            });
         }
         Ok(match r {
             vr::F_STATIC_X..=vr::F_STATIC_Z => self.settings.static_load[(r - vr::F_STATIC_X) as usize],
             vr::DELTA_STATIC_X..=vr::DELTA_STATIC_Z => {
                 self.static_equilibrium()?.displacement[(r - vr::DELTA_STATIC_X) as usize]
             }
-            vr::THETA_S => self.shaft_angle(x),
             vr::DER_THETA_S => x.io.value[vr::OMEGA_S as usize],
-            vr::OMEGA_C => {
-                let omega = x.io.value[vr::OMEGA_S as usize];
-                self.bearing().cage_speed(omega)
-            }
-            vr::Q_MAX => self.summary(x).max_load,
             other => return Err(refuse(format!("value reference {other} ({}) has no Real value", v.name))),
         })
     }
@@ -474,11 +478,10 @@ impl Model for Element {
         if let Some(value) = (v.causality == Causality::Parameter).then(|| self.settings.params.get(v.name)).flatten() {
             return Ok(value as i32);
         }
-        Ok(match v.vr {
-            vr::N_LOADED_1 => self.summary(x).loaded_balls[0] as i32,
-            vr::N_LOADED_2 => self.summary(x).loaded_balls[1] as i32,
-            other => return Err(refuse(format!("value reference {other} ({}) has no Integer value", v.name))),
-        })
+        match output(v.vr) {
+            Some((Quantity::LoadedBalls, c)) => Ok(self.summary(x).loaded_balls[c] as i32),
+            _ => Err(refuse(format!("value reference {} ({}) has no Integer value", v.vr, v.name))),
+        }
     }
 
     fn output_derivative(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
@@ -517,11 +520,9 @@ impl Model for Element {
         // for every force asked for.
         let mut forces = None;
         for (i, &r) in unknown.iter().enumerate() {
-            out[i] = match r {
-                vr::FB_X..=vr::FT_Z => {
-                    forces.get_or_insert_with(|| self.force_derivatives(x, &direction))[(r - vr::FB_X) as usize]
-                }
-                _ => self.derivative_along(x, r, &direction),
+            out[i] = match Self::force_index(r) {
+                Some(k) => forces.get_or_insert_with(|| self.force_derivatives(x, &direction))[k],
+                None => self.derivative_along(x, r, &direction),
             };
             if turn != 0.0 {
                 out[i] += turn * self.angle_derivative(x, r);

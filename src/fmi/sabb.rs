@@ -204,7 +204,7 @@ impl Model for Sabb {
 
     fn output_derivative(&mut self, x: &Cx, v: &super::variables::VariableInfo) -> Result<f64, Refusal> {
         let out = output(v.vr).ok_or_else(|| refuse(format!("{} is not an output", v.name)))?;
-        self.derivative_of(x, out)
+        self.derivative_of(x, v, out)
     }
 
     const STATES: &'static [u32] = &STATES;

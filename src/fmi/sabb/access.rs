@@ -6,10 +6,10 @@ use crate::bearing::{Evaluation, State};
 use crate::simulation::{outputs_at, Outputs, Simulation};
 
 use super::super::core::{refuse, Refusal};
-use super::outputs::{output, Output, Quantity};
+use super::outputs::{output, Output};
 use super::{bearing_inputs, Config, Cx, Sabb, DERIVATIVE_STEP};
 use crate::fmi::core::Phase;
-use crate::fmi::variables::{vr, Causality, Kind, VariableInfo};
+use crate::fmi::variables::{self, lookup, vr, Causality, Kind, Quantity, VariableInfo};
 
 impl Sabb {
     /// The simulation the outputs are read from, or the refusal when there is none.
@@ -78,15 +78,17 @@ impl Sabb {
 
     // ------------------------------------------------------ input and output derivatives
 
-    pub(super) fn derivative_of(&mut self, x: &Cx, out: Output) -> Result<f64, Refusal> {
-        let o = self.current_outputs(x)?;
+    /// dy/dt of output `v`: exactly the variable the table declares its derivative
+    /// (`derivative_of`: δ' = v, v' = a, θ_s' = ω_s), or exactly where the physics gives it,
+    /// else by a central difference along the trajectory.
+    pub(super) fn derivative_of(&mut self, x: &Cx, v: &VariableInfo, out: Output) -> Result<f64, Refusal> {
+        if let Some(d) = variables::derivative_of(v.vr).and_then(lookup) {
+            return self.real(x, d);
+        }
+        self.current_outputs(x)?;
         let sim = self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))?;
         let (inputs, rates) = (bearing_inputs(&x.io.value), bearing_inputs(&x.io.rate));
-        let c = out.component;
         let exact = match out.quantity {
-            Quantity::Displacement => Some(o.velocity[c]),
-            Quantity::Velocity => Some(o.acceleration[c]),
-            Quantity::ShaftAngle => Some(inputs.omega_s),
             Quantity::CageSpeed => Some(sim.bearing().cage_speed(rates.omega_s)),
             Quantity::RhsEvaluations | Quantity::Steps => Some(0.0),
             _ => None,
