@@ -106,6 +106,14 @@ fn calls() -> Vec<(&'static str, Call, &'static [Phase])> {
             },
             ALL,
         ),
+        (
+            "fmi2GetDirectionalDerivative",
+            |f| {
+                let (unknown, known, mut out) = (f.model.vr("Ft_y"), f.model.vr("omega_s"), 0.0);
+                unsafe { (f.api.fmi2GetDirectionalDerivative)(f.c, &unknown, 1, &known, 1, &1.0, &mut out) }
+            },
+            GET,
+        ),
         ("fmi2EnterEventMode", |f| unsafe { (f.api.fmi2EnterEventMode)(f.c) }, &[EventMode, ContinuousTimeMode]),
         (
             "fmi2NewDiscreteStates",
@@ -412,4 +420,77 @@ fn instances_in_threads_give_the_serial_derivatives_bit_for_bit() {
     for (seed, thread) in threads.into_iter().enumerate() {
         assert_eq!(thread.join().unwrap(), serial[seed], "thread {seed}");
     }
+}
+
+/// fmi2GetDirectionalDerivative of sabb.fmu's unknowns `unknown` along the known `known`.
+fn directional(fmu: &Fmu, unknown: &[u32], known: u32) -> Vec<f64> {
+    let mut out = vec![0.0; unknown.len()];
+    let status = unsafe {
+        (fmu.api.fmi2GetDirectionalDerivative)(
+            fmu.c,
+            unknown.as_ptr(),
+            unknown.len(),
+            &known,
+            1,
+            &1.0,
+            out.as_mut_ptr(),
+        )
+    };
+    assert_eq!(status, OK, "{}", fmu.last_message());
+    out
+}
+
+#[test]
+fn sabbs_state_jacobian_is_the_derivatives_difference_quotient() {
+    let derivatives_vrs: Vec<u32> =
+        ["v_x", "v_y", "v_z", "a_x", "a_y", "a_z", "der(theta_s)"].iter().map(|n| SABB.vr(n)).collect();
+    let states_vrs: Vec<u32> =
+        ["delta_x", "delta_y", "delta_z", "v_x", "v_y", "v_z", "theta_s"].iter().map(|n| SABB.vr(n)).collect();
+    for sigma in [0.0025, 2.5e-5] {
+        let fmu = instance(&SABB, "jacobian");
+        assert_eq!(fmu.set(&[("F_y", 2000.0), ("F_z", 40.0), ("e", 0.02), ("sigma", sigma), ("P_orw", 1e-6)]), OK);
+        to_continuous_time(&fmu);
+        assert_eq!(fmu.set(&[("omega_s", 50.0)]), OK);
+        let mut x = states(&fmu);
+        x[3] = 2e-3;
+        x[4] = -1e-3;
+        x[6] = 0.4;
+        let set = |y: &[f64]| assert_eq!(unsafe { (fmu.api.fmi2SetContinuousStates)(fmu.c, y.as_ptr(), 7) }, OK);
+        set(&x);
+        let scales = [1e-9, 1e-9, 1e-9, 1e-6, 1e-6, 1e-6, 1e-6];
+        let mut worst = 0.0_f64;
+        for (k, &known) in states_vrs.iter().enumerate() {
+            set(&x);
+            let exact = directional(&fmu, &derivatives_vrs, known);
+            let (mut plus, mut minus) = (x.clone(), x.clone());
+            plus[k] += scales[k];
+            minus[k] -= scales[k];
+            set(&plus);
+            let f_plus = derivatives(&fmu);
+            set(&minus);
+            let f_minus = derivatives(&fmu);
+            for i in 0..7 {
+                let quotient = (f_plus[i] - f_minus[i]) / (2.0 * scales[k]);
+                let error = (exact[i] - quotient).abs() / exact[i].abs().max(quotient.abs()).max(1e-3);
+                assert!(error < 1e-4, "sigma = {sigma}: d f_{i} / d x_{k}: exact {} against {quotient}", exact[i]);
+                worst = worst.max(error);
+            }
+        }
+        // Along the inputs: a = (F + ...)/M, so da/dF = 1/M; d der(theta_s)/d omega_s = 1.
+        set(&x);
+        let by_load = directional(&fmu, &derivatives_vrs, SABB.vr("F_y"));
+        assert_eq!(by_load, vec![0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0]);
+        assert_eq!(directional(&fmu, &derivatives_vrs, SABB.vr("omega_s"))[6], 1.0);
+        println!("sigma = {sigma}: worst relative difference of the state Jacobian {worst:.1e}");
+    }
+    // In co-simulation the knowns are the inputs alone: a state is refused, naming them.
+    let cs = Fmu::of(api_for(&SABB), &SABB, "cs");
+    cs.initialize();
+    assert_eq!(directional(&cs, &[SABB.vr("a_y"), SABB.vr("delta_y")], SABB.vr("F_y")), vec![0.5, 0.0]);
+    let mut out = [0.0];
+    let known = SABB.vr("delta_y");
+    let status =
+        unsafe { (cs.api.fmi2GetDirectionalDerivative)(cs.c, &SABB.vr("a_y"), 1, &known, 1, &1.0, out.as_mut_ptr()) };
+    assert_eq!(status, ERROR);
+    assert!(cs.last_message().contains("the knowns are the inputs"), "{}", cs.last_message());
 }

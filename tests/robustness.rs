@@ -217,15 +217,14 @@ fn every_function_in_every_state_follows_the_standards_state_machine() {
             }
         }
     }
-    // Directional derivatives: sabb.fmu does not provide them (refused everywhere, with a
-    // reason); the element provides them wherever the getters are allowed.
+    // Directional derivatives: both FMUs provide them wherever the getters are allowed.
     const GET: &[Phase] = &[InitializationMode, StepComplete, StepFailed, Terminated, Error];
     for model in MODELS {
         for phase in phases(model) {
             let fmu = in_phase(model, phase);
             let status =
                 unsafe { (fmu.api.fmi2GetDirectionalDerivative)(fmu.c, null(), 0, null(), 0, null(), null_mut()) };
-            if model.identifier == "sabb_element" && GET.contains(&phase) {
+            if GET.contains(&phase) {
                 assert_eq!(status, OK, "{phase:?}: {}", fmu.last_message());
             } else {
                 assert_eq!(status, ERROR, "{}: {phase:?}", model.identifier);

@@ -427,7 +427,16 @@ impl<M: Model> FmuInstance for Driver<M> {
     fn get_directional_derivative(&mut self, unknown: &[u32], known: &[u32], seed: &[f64], out: &mut [f64]) -> Status {
         self.call("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |s| {
             let (model, x) = s.split();
-            model.directional_derivative(&x, unknown, known, seed, out)
+            let status = model.directional_derivative(&x, unknown, known, seed, out)?;
+            // A seed so large that the derivative along it overflows gets no fmi2OK.
+            if let Some(i) = out.iter().position(|d| !d.is_finite()) {
+                let name = M::lookup(unknown[i]).map_or("?", |v| v.name);
+                return Err(refuse(format!(
+                    "the derivative of {name} along dvKnown = {seed:?} is {}: the seed is too large",
+                    out[i]
+                )));
+            }
+            Ok(status)
         })
     }
 

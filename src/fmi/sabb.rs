@@ -8,7 +8,7 @@ use crate::bearing::dynamics::shaft_angle;
 use crate::bearing::{Inputs, State};
 use crate::simulation::{nominal_state, Simulation, DEFAULT_TOLERANCE};
 
-use super::core::{physics_refuses, refuse, Phase, Refusal, Status};
+use super::core::{physics_refuses, refuse, Outcome, Phase, Refusal, Status};
 use super::driver::{Context, Driver, Experiment, Io, Model};
 use super::state::{DecodeError, Decoder, Encoder};
 use super::variables::{lookup, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES};
@@ -251,6 +251,18 @@ impl Model for Sabb {
 
     fn update_at_event(&mut self, x: &Cx) {
         self.window = self.sim.as_ref().and_then(|sim| sim.window_after(x.io.value[3]));
+    }
+
+    fn directional_derivative(
+        &mut self,
+        x: &Cx,
+        unknown: &[u32],
+        known: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Outcome {
+        self.directional(x, unknown, known, seed, out)?;
+        Ok(Status::Ok)
     }
 
     fn save(&self) -> Payload {

@@ -247,6 +247,25 @@ impl Simulation {
         }
     }
 
+    /// ∂f/∂y·dy + ∂f/∂u·du at the current state with inputs u, exact (the integrator's own
+    /// Jacobian; ∂f/∂u·du is ∂f/∂t along inputs ramping at du), with the balls over a
+    /// rectangular spall those at `window`, as [`Simulation::state_derivative`] has them.
+    pub fn state_derivative_along(&self, u: &Inputs, window: Option<f64>, dy: &State, du: &Inputs) -> State {
+        use crate::solver::OdeProblem;
+        let ramp = InputRamp { t0: 0.0, value: *u, rate: *du };
+        let problem = BearingProblem::new(&self.bearing, ramp, &self.cache);
+        let l = match window.filter(|_| self.bearing.spall_jumps()) {
+            Some(theta) => {
+                let problem = problem.with_spall_window(self.bearing.angles(theta));
+                let l = problem.linearize(0.0, &self.now.state);
+                self.cache.forget_spall_window();
+                l
+            }
+            None => problem.linearize(0.0, &self.now.state),
+        };
+        l.dfdy * dy + l.dfdt
+    }
+
     /// The shaft angle that decides which balls are over a rectangular spall from now to the
     /// next edge a ball reaches, turning at `omega_s`: halfway to that edge (an edge less than
     /// 1e-9 rad ahead, where an event was just located, counts as passed). `None` without

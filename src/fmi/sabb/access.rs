@@ -5,9 +5,10 @@ use crate::bearing::dynamics::shaft_angle;
 use crate::bearing::{Evaluation, State};
 use crate::simulation::{outputs_at, Outputs, Simulation};
 
-use super::super::core::{refuse, Refusal};
+use super::super::core::{refuse, Interface, Refusal};
 use super::outputs::{output, Output};
 use super::{bearing_inputs, Config, Cx, Sabb, DERIVATIVE_STEP};
+use crate::fmi::core::variable as table_variable;
 use crate::fmi::core::Phase;
 use crate::fmi::variables::{self, lookup, vr, Causality, Kind, Quantity, VariableInfo};
 
@@ -144,6 +145,98 @@ impl Sabb {
             },
         })
     }
+}
+
+/// Relative step of the central differences of directional derivatives, against the
+/// scales of the states (the integrator's) and of the inputs (1 N, 1 rad/s).
+const DIFFERENCE_STEP: f64 = 1e-4;
+
+impl Sabb {
+    /// fmi2GetDirectionalDerivative. The knowns are the inputs, and in model exchange the
+    /// continuous states; the unknowns the outputs and the state derivatives. The state
+    /// derivatives (v, a, der(theta_s)) come from the integrator's exact Jacobian, the
+    /// states themselves are the seed, ω_c is exact; the other outputs are a central
+    /// difference along the seed.
+    pub(super) fn directional(
+        &mut self,
+        x: &Cx,
+        unknown: &[u32],
+        known: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), Refusal> {
+        let me = x.interface == Interface::ModelExchange;
+        let (mut dy, mut du) = (State::zeros(), [0.0; 4]);
+        for (&r, &ds) in known.iter().zip(seed) {
+            let v = table_variable(lookup, r, Kind::Real)?;
+            let state = variables::STATES.iter().position(|&s| s == r).filter(|_| me);
+            match (v.causality, state) {
+                _ if !ds.is_finite() => {
+                    return Err(refuse(format!("dvKnown = {ds} for {} is not allowed: it must be finite", v.name)))
+                }
+                (Causality::Input, _) => du[r as usize] += ds,
+                (_, Some(i)) => dy[i] += ds,
+                _ => return Err(not_a_known(v, me)),
+            }
+        }
+        for &r in unknown {
+            let v = table_variable(lookup, r, Kind::Real)?;
+            if !(v.causality == Causality::Output || variables::DERIVATIVES.contains(&r)) {
+                return Err(refuse(format!(
+                    "vUnknown_ref {r} ({}) is not an output or a state derivative: it has no directional derivative",
+                    v.name
+                )));
+            }
+        }
+        let window = self.window;
+        let sim = self.model_exchange_simulation(x)?;
+        let (u, d_u) = (bearing_inputs(&x.io.value), bearing_inputs(&du));
+        let mut along = None;
+        for (i, &r) in unknown.iter().enumerate() {
+            let derivative = variables::DERIVATIVES.iter().position(|&d| d == r);
+            out[i] = match (derivative, output(r)) {
+                (Some(k), _) => along.get_or_insert_with(|| sim.state_derivative_along(&u, window, &dy, &d_u))[k],
+                (None, Some(o)) => match o.quantity {
+                    Quantity::Displacement => dy[o.component],
+                    Quantity::ShaftAngle => dy[6],
+                    Quantity::CageSpeed => sim.bearing().cage_speed(du[3]),
+                    Quantity::RhsEvaluations | Quantity::Steps => 0.0,
+                    _ => difference(sim, o, &dy, &du, &u),
+                },
+                (None, None) => unreachable!("checked above"),
+            };
+        }
+        Ok(())
+    }
+}
+
+/// The central difference of output `o` along (dy, du), from the state and inputs `u`.
+fn difference(sim: &Simulation, o: Output, dy: &State, du: &[f64; 4], u: &crate::bearing::Inputs) -> f64 {
+    let nominal = crate::simulation::nominal_state(sim.bearing().params());
+    let size =
+        dy.iter().zip(nominal.iter()).map(|(d, n)| d.abs() / n).chain(du.iter().map(|d| d.abs())).fold(0.0, f64::max);
+    if size == 0.0 {
+        return 0.0;
+    }
+    let eps = DIFFERENCE_STEP / size;
+    let du = bearing_inputs(du);
+    let at = |sign: f64| {
+        let y = sim.state() + dy * (sign * eps);
+        let inputs = crate::bearing::Inputs {
+            force: u.force + du.force * (sign * eps),
+            omega_s: u.omega_s + du.omega_s * (sign * eps),
+        };
+        o.in_outputs(&outputs_at(sim.bearing(), &y, &inputs), sim.stats())
+    };
+    (at(1.0) - at(-1.0)) / (2.0 * eps)
+}
+
+/// The refusal of a known of fmi2GetDirectionalDerivative that is neither an input nor,
+/// in model exchange, a state.
+#[cold]
+fn not_a_known(v: &VariableInfo, model_exchange: bool) -> Refusal {
+    let knowns = if model_exchange { "the inputs and the continuous states" } else { "the inputs F_x … omega_s" };
+    refuse(format!("vKnown_ref {} ({}) is not a known: the knowns are {knowns}", v.vr, v.name))
 }
 
 /// The refusal of a variable that has no value of type `kind`.
