@@ -274,7 +274,7 @@ impl Model for Sabb {
             return Err(refuse("the FMU state is not valid: non-finite spall window"));
         }
         let simulation = &payload.simulation;
-        if let Some(name) = c.integrator_setting_out_of_range() {
+        if let Some(name) = c.integrator.out_of_range() {
             return Err(refuse(format!("the FMU state is not valid: {name} is out of its range")));
         }
         if let Some(snapshot) = simulation {

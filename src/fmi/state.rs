@@ -11,7 +11,7 @@
 //! | 8 | payload length (u64), then the payload |
 //! | 4 | CRC-32 (IEEE) of everything before it |
 //!
-//! The payload is a fixed sequence of f64 (IEEE-754 bits), u64, i64 and u8
+//! The payload is a fixed sequence of f64 (IEEE-754 bits), u64 and u8
 //! fields written by [`Encoder`] and read back by [`Decoder`], in the order of
 //! each FMU's encoder (an integrator writes its own part through the [`Sink`] and
 //! [`Source`] the codec implements). A blob from another FMU, another layout version, or
@@ -64,9 +64,6 @@ impl Encoder {
         self.0.extend_from_slice(&v.to_bits().to_le_bytes());
     }
     pub(crate) fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn i64(&mut self, v: i64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
     pub(crate) fn u8(&mut self, v: u8) {
@@ -179,9 +176,6 @@ impl<'a> Decoder<'a> {
     }
     pub(crate) fn u64(&mut self) -> Result<u64, DecodeError> {
         Ok(u64::from_le_bytes(self.array()?))
-    }
-    pub(crate) fn i64(&mut self) -> Result<i64, DecodeError> {
-        Ok(i64::from_le_bytes(self.array()?))
     }
     pub(crate) fn u8(&mut self) -> Result<u8, DecodeError> {
         Ok(self.take(1)?[0])

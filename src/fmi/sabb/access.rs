@@ -63,18 +63,11 @@ impl Sabb {
         Ok(out.in_outputs(&self.current_outputs(x)?, stats))
     }
 
-    /// Sets parameter `v`, already checked, to `value`: a bearing parameter by its name
-    /// (the table's `field`), an integrator's setting by its value reference.
+    /// Sets parameter `v`, already checked, to `value`: a bearing parameter (the table's
+    /// `field`) or an integrator's setting (its `setting`), by its name.
     pub(super) fn apply_parameter(config: &mut Config, v: &VariableInfo, value: f64) {
-        if config.params.set(v.name, value) {
-            return;
-        }
-        match v.vr {
-            vr::RK4_STEP => config.rk4_step = value,
-            vr::MAX_STEP => config.max_step = value,
-            vr::TOLERANCE => config.default_tolerance = value,
-            _ => config.solver_kind = value as i32,
-        }
+        let known = config.set(v.name, value);
+        debug_assert!(known, "every parameter of sabb is a bearing parameter or a setting");
     }
 
     // ------------------------------------------------------ input and output derivatives
@@ -114,17 +107,13 @@ impl Sabb {
     /// The value of a Real variable that is not an input.
     #[inline]
     pub(super) fn real(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
-        let c = &self.config;
         // Only a parameter is looked up by name: an exchange's outputs go straight on.
         if v.causality == Causality::Parameter {
-            if let Some(value) = c.params.get(v.name) {
+            if let Some(value) = self.config.get(v.name) {
                 return Ok(value);
             }
         }
         Ok(match v.vr {
-            vr::RK4_STEP => c.rk4_step,
-            vr::MAX_STEP => c.max_step,
-            vr::TOLERANCE => c.default_tolerance,
             vr::DER_THETA_S => x.io.value[vr::OMEGA_S as usize],
             other => match output(other) {
                 Some(out) if v.kind == Kind::Real => self.output_value(x, out)?,
@@ -134,16 +123,13 @@ impl Sabb {
     }
 
     pub(super) fn integer(&mut self, x: &Cx, v: &VariableInfo) -> Result<i32, Refusal> {
-        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.config.params.get(v.name)).flatten() {
+        if let Some(value) = (v.causality == Causality::Parameter).then(|| self.config.get(v.name)).flatten() {
             return Ok(value as i32);
         }
-        Ok(match v.vr {
-            vr::SOLVER => self.config.solver_kind,
-            other => match output(other) {
-                Some(out) if v.kind == Kind::Integer => self.output_value(x, out)? as i32,
-                _ => return Err(no_value_of_type(v, Kind::Integer)),
-            },
-        })
+        match output(v.vr) {
+            Some(out) if v.kind == Kind::Integer => Ok(self.output_value(x, out)? as i32),
+            _ => Err(no_value_of_type(v, Kind::Integer)),
+        }
     }
 }
 

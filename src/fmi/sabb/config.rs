@@ -6,63 +6,38 @@ use crate::bearing::{BearingParams, InputRamp};
 use crate::simulation::{Snapshot, SolverSettings, Stepper};
 
 use crate::fmi::state::{decode_params, encode_params, DecodeError, Decoder, Encoder};
-use crate::fmi::variables::{lookup, start, vr, VARIABLES};
+use crate::fmi::variables::VARIABLES;
 
-/// Everything set before initialization that the run depends on.
-#[derive(Clone, Debug, PartialEq)]
+include!(concat!(env!("OUT_DIR"), "/integrator_settings.rs"));
+
+/// Everything set before initialization that the run depends on: the bearing's
+/// parameters and the integrator's settings, both generated from the variable table.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Config {
     pub params: BearingParams,
-    /// 0: RODAS4P (adaptive), 1: RK4 (fixed step), 2: BDF (adaptive).
-    pub solver_kind: i32,
-    pub rk4_step: f64,
-    pub max_step: f64,
-    /// The parameter `tolerance`: used when fmi2SetupExperiment defines none.
-    pub default_tolerance: f64,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Self {
-            params: BearingParams::default(),
-            solver_kind: start::SOLVER as i32,
-            rk4_step: start::RK4_STEP,
-            max_step: start::MAX_STEP,
-            default_tolerance: start::TOLERANCE,
-        }
-    }
+    pub integrator: IntegratorSettings,
 }
 
 impl Config {
-    /// The integrator's settings, each with its value reference, as numbers.
-    pub(crate) fn integrator_settings(&self) -> [(u32, f64); 4] {
-        [
-            (vr::SOLVER, self.solver_kind as f64),
-            (vr::RK4_STEP, self.rk4_step),
-            (vr::MAX_STEP, self.max_step),
-            (vr::TOLERANCE, self.default_tolerance),
-        ]
+    /// The parameter or setting called `name`, as a number.
+    pub(crate) fn get(&self, name: &str) -> Option<f64> {
+        self.params.get(name).or_else(|| self.integrator.get(name))
     }
 
-    /// The first integrator setting outside its range in the variable table, with its name.
-    pub(crate) fn integrator_setting_out_of_range(&self) -> Option<&'static str> {
-        self.integrator_settings().into_iter().find_map(|(r, value)| {
-            let v = lookup(r)?;
-            let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
-            (!(min..=max).contains(&value)).then_some(v.name)
-        })
+    /// Sets the parameter or setting called `name`; `false` for another name.
+    pub(crate) fn set(&mut self, name: &str, value: f64) -> bool {
+        self.params.set(name, value) || self.integrator.set(name, value)
     }
 
-    /// The integrator's settings, with the experiment's `tolerance` if it defines one.
+    /// The integrator's settings, with the experiment's `tolerance` if it defines one
+    /// (`solver`: 0 RODAS4P, adaptive; 1 RK4, fixed step; 2 BDF, adaptive).
     pub(crate) fn solver_settings(&self, tolerance: Option<f64>) -> SolverSettings {
-        match self.solver_kind {
-            1 => SolverSettings::FixedRk4 { step: self.rk4_step },
-            2 => {
-                SolverSettings::Bdf { tolerance: tolerance.unwrap_or(self.default_tolerance), max_step: self.max_step }
-            }
-            _ => SolverSettings::Adaptive {
-                tolerance: tolerance.unwrap_or(self.default_tolerance),
-                max_step: self.max_step,
-            },
+        let s = &self.integrator;
+        let tolerance = tolerance.unwrap_or(s.tolerance);
+        match s.solver {
+            1 => SolverSettings::FixedRk4 { step: s.rk4_step },
+            2 => SolverSettings::Bdf { tolerance, max_step: s.max_step },
+            _ => SolverSettings::Adaptive { tolerance, max_step: s.max_step },
         }
     }
 }
@@ -80,10 +55,9 @@ pub struct Payload {
 pub(crate) fn encode(c: &Config, payload: &Payload, e: &mut Encoder) {
     let simulation = &payload.simulation;
     encode_params(e, &c.params, VARIABLES);
-    e.i64(c.solver_kind as i64);
-    e.f64(c.rk4_step);
-    e.f64(c.max_step);
-    e.f64(c.default_tolerance);
+    for name in IntegratorSettings::NAMES {
+        e.f64(c.integrator.get(name).unwrap_or(f64::NAN));
+    }
     e.flag(simulation.is_some());
     if let Some(s) = simulation {
         e.f64(s.time);
@@ -99,8 +73,15 @@ pub(crate) fn encode(c: &Config, payload: &Payload, e: &mut Encoder) {
 /// Reads what [`encode`] wrote.
 pub(crate) fn decode(d: &mut Decoder) -> Result<(Config, Payload), DecodeError> {
     let params = decode_params(d, VARIABLES)?;
-    let solver_kind = i32::try_from(d.i64()?).map_err(|_| "the serialized solver kind is out of range")?;
-    let config = Config { params, solver_kind, rk4_step: d.f64()?, max_step: d.f64()?, default_tolerance: d.f64()? };
+    let mut integrator = IntegratorSettings::default();
+    for name in IntegratorSettings::NAMES {
+        let x = d.f64()?;
+        integrator.set(name, x);
+        if integrator.get(name) != Some(x) {
+            return Err("a setting in the serialized state holds a value it cannot take");
+        }
+    }
+    let config = Config { params, integrator };
     let simulation = match d.flag()? {
         false => None,
         true => {
@@ -118,23 +99,25 @@ pub(crate) fn decode(d: &mut Decoder) -> Result<(Config, Payload), DecodeError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fmi::variables::lookup;
 
     #[test]
     fn the_defaults_are_the_table_starts_and_a_setting_outside_its_range_is_named() {
         let c = Config::default();
-        assert_eq!(c.integrator_setting_out_of_range(), None);
-        for (r, value) in c.integrator_settings() {
-            assert_eq!(lookup(r).and_then(|v| v.start), Some(value));
+        assert_eq!(c.integrator.out_of_range(), None);
+        for name in IntegratorSettings::NAMES {
+            let v = crate::fmi::variables::VARIABLES.iter().find(|v| v.name == name).unwrap();
+            assert_eq!(lookup(v.vr).and_then(|v| v.start), c.get(name));
         }
-        let cases: [(&str, Config); 5] = [
-            ("solver", Config { solver_kind: 3, ..Config::default() }),
-            ("rk4_step", Config { rk4_step: 0.0, ..Config::default() }),
-            ("max_step", Config { max_step: -1.0, ..Config::default() }),
-            ("tolerance", Config { default_tolerance: 1.0, ..Config::default() }),
-            ("tolerance", Config { default_tolerance: f64::NAN, ..Config::default() }),
-        ];
-        for (name, c) in cases {
-            assert_eq!(c.integrator_setting_out_of_range(), Some(name));
+        let with = |name: &str, value: f64| {
+            let mut c = Config::default();
+            assert!(c.set(name, value));
+            c.integrator
+        };
+        for (name, value) in
+            [("solver", 3.0), ("rk4_step", 0.0), ("max_step", -1.0), ("tolerance", 1.0), ("tolerance", f64::NAN)]
+        {
+            assert_eq!(with(name, value).out_of_range(), Some(name));
         }
     }
 }
