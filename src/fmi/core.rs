@@ -466,14 +466,15 @@ pub(crate) fn inputs_only(
     Ok(true)
 }
 
-/// Get and set by value reference, written once for every FMU: an instance says how to
-/// read one variable and how to apply a batch (all or nothing), and gets the four
-/// fmi2Get/Set calls of its types from [`Access`].
+/// Get and set by value reference: an instance says how to read a batch of variables and
+/// how to apply one (all or nothing), and gets the four fmi2Get/Set calls of its types
+/// from [`Access`].
 pub(crate) trait Variables: HasCore {
     /// The FMU's variable table.
     fn table() -> fn(u32) -> Option<&'static VariableInfo>;
-    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal>;
-    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal>;
+    /// The values of the Real variables `vrs`, or the refusal of the first that has none.
+    fn real_values(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), Refusal>;
+    fn integer_values(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), Refusal>;
     /// Sets inputs and parameters of type `kind`; all or nothing.
     fn set_values(&mut self, pairs: impl Iterator<Item = (u32, f64)> + Clone, kind: Kind) -> Outcome;
 }
@@ -501,20 +502,14 @@ impl<T: Variables> Access for T {
 
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
         guarded(self, "fmi2GetReal", mask::GET, |s| {
-            for (i, &r) in vrs.iter().enumerate() {
-                let v = variable(T::table(), r, Kind::Real)?;
-                values[i] = s.real_value(v)?;
-            }
+            s.real_values(vrs, values)?;
             Ok(Status::Ok)
         })
     }
 
     fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
         guarded(self, "fmi2GetInteger", mask::GET, |s| {
-            for (i, &r) in vrs.iter().enumerate() {
-                let v = variable(T::table(), r, Kind::Integer)?;
-                values[i] = s.integer_value(v)?;
-            }
+            s.integer_values(vrs, values)?;
             Ok(Status::Ok)
         })
     }

@@ -309,18 +309,27 @@ impl<M: Model> Variables for Driver<M> {
         M::lookup
     }
 
+    /// One context for the whole batch: the inputs straight from the driver, the rest
+    /// from the model.
     #[inline]
-    fn real_value(&mut self, v: &VariableInfo) -> Result<f64, Refusal> {
-        if v.causality == Causality::Input {
-            return Ok(self.io.value.as_ref()[v.vr as usize]);
-        }
+    fn real_values(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), Refusal> {
         let (model, x) = self.split();
-        model.real_value(&x, v)
+        for (value, &r) in values.iter_mut().zip(vrs) {
+            let v = variable(M::lookup, r, Kind::Real)?;
+            *value = match v.causality {
+                Causality::Input => x.io.value.as_ref()[r as usize],
+                _ => model.real_value(&x, v)?,
+            };
+        }
+        Ok(())
     }
 
-    fn integer_value(&mut self, v: &VariableInfo) -> Result<i32, Refusal> {
+    fn integer_values(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), Refusal> {
         let (model, x) = self.split();
-        model.integer_value(&x, v)
+        for (value, &r) in values.iter_mut().zip(vrs) {
+            *value = model.integer_value(&x, variable(M::lookup, r, Kind::Integer)?)?;
+        }
+        Ok(())
     }
 
     /// Sets inputs and parameters; all or nothing.

@@ -345,7 +345,9 @@ fn not_an_unknown(v: &VariableInfo) -> Refusal {
 }
 
 impl Element {
-    /// The value of a Real variable that is not an input.
+    /// The value of a Real variable that is not an input (inlined into the driver's loop
+    /// over a GetReal batch).
+    #[inline(always)]
     fn real(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
         // Only a parameter is looked up by name: an exchange's outputs go straight on.
         if let Some(value) = (v.causality == Causality::Parameter).then(|| self.settings.params.get(v.name)).flatten() {
@@ -470,6 +472,7 @@ impl Model for Element {
         Ok(inputs)
     }
 
+    #[inline(always)]
     fn real_value(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
         self.real(x, v)
     }

@@ -194,6 +194,7 @@ impl Model for Sabb {
         }
     }
 
+    #[inline(always)]
     fn real_value(&mut self, x: &Cx, v: &super::variables::VariableInfo) -> Result<f64, Refusal> {
         self.real(x, v)
     }

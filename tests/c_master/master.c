@@ -225,10 +225,14 @@ int main(int argc, char **argv) {
     CHECK(fmi2ExitInitializationMode(c));
     fmi2Real x[NX], z[NZ], z_before[NZ];
     fmi2EventInfo info;
-    F(NewDiscreteStates, fmi2NewDiscreteStates)
-    F(Simple, fmi2EnterEventMode)
-    F(Simple, fmi2EnterContinuousTimeMode)
+    /* The model-exchange functions only for model exchange: a co-simulation-only FMU need not have them. */
+    NewDiscreteStates fmi2NewDiscreteStates = NULL;
+    Simple fmi2EnterEventMode = NULL, fmi2EnterContinuousTimeMode = NULL;
     if (me) {
+        fmi2NewDiscreteStates = (NewDiscreteStates)SYMBOL(lib, "fmi2NewDiscreteStates");
+        fmi2EnterEventMode = (Simple)SYMBOL(lib, "fmi2EnterEventMode");
+        fmi2EnterContinuousTimeMode = (Simple)SYMBOL(lib, "fmi2EnterContinuousTimeMode");
+        if (!fmi2NewDiscreteStates || !fmi2EnterEventMode || !fmi2EnterContinuousTimeMode) return 1;
         F(SetTime, fmi2SetTime)
         F(SetStates, fmi2SetContinuousStates)
         F(GetArray, fmi2GetDerivatives)

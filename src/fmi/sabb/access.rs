@@ -104,8 +104,9 @@ impl Sabb {
         Ok((out.in_outputs(&plus, stats) - out.in_outputs(&minus, stats)) / (2.0 * DERIVATIVE_STEP))
     }
 
-    /// The value of a Real variable that is not an input.
-    #[inline]
+    /// The value of a Real variable that is not an input. Inlined into the driver's loop
+    /// over a GetReal batch: every exchange reads its outputs here.
+    #[inline(always)]
     pub(super) fn real(&mut self, x: &Cx, v: &VariableInfo) -> Result<f64, Refusal> {
         // Only a parameter is looked up by name: an exchange's outputs go straight on.
         if v.causality == Causality::Parameter {
