@@ -37,7 +37,8 @@ def trend_holds(values: list[float], kind: str) -> bool:
     """Whether ``values`` follow ``kind`` (one of :data:`TRENDS`): strictly for increasing
     and decreasing; 'generally' when the end is past the start and at least 3 in 4 steps
     go that way; a rise-then-fall (fall-then-rise) when the extreme is inside the sweep
-    and stands out of both ends; rises_falls_rises when a maximum is followed by a lower
+    and the values go that way on each side of it, at least 3 in 4 steps (so that a
+    rise–fall–rise is not one); rises_falls_rises when a maximum is followed by a lower
     minimum at least two values before the end, and the end rises above it again; flattening when generally decreasing and the
     last half of the steps falls by less than half as much as the first half."""
     v = np.asarray(values, dtype=float)
@@ -54,10 +55,10 @@ def trend_holds(values: list[float], kind: str) -> bool:
         return bool(v[-1] < v[0] and np.mean(d < 0) >= 0.75)
     if kind == "first_increases_then_decreases":
         i = int(np.argmax(v))
-        return 0 < i < len(v) - 1
+        return bool(0 < i < len(v) - 1 and np.mean(d[:i] > 0) >= 0.75 and np.mean(d[i:] < 0) >= 0.75)
     if kind == "first_decreases_then_increases":
         i = int(np.argmin(v))
-        return 0 < i < len(v) - 1
+        return bool(0 < i < len(v) - 1 and np.mean(d[:i] < 0) >= 0.75 and np.mean(d[i:] > 0) >= 0.75)
     if kind == "rises_falls_rises":
         if len(v) < 4:
             return False

@@ -34,6 +34,12 @@ def test_anything_but_a_base_line_is_refused(line):
     ([1, 2, 3], "increasing", True), ([1, 3, 2], "increasing", False),
     ([1, 3, 2, 4, 5], "generally_increasing", True), ([1, 3, 2, 1.5, 5], "generally_increasing", False),
     ([1, 3, 2], "first_increases_then_decreases", True), ([3, 2, 1], "first_increases_then_decreases", False),
+    # Fig. 6b's v_z (stiff, µm/s): a rise, a fall, and a rise again 2.5x is not "increases,
+    # then decreases"; δ_z's small last uptick is.
+    ([18.6, 65.6, 29.0, 10.4, 14.0, 26.2], "first_increases_then_decreases", False),
+    ([0.367, 1.2, 0.527, 0.196, 0.098, 0.121], "first_increases_then_decreases", True),
+    ([1, 3, 1, 2, 0.5], "first_increases_then_decreases", False),
+    ([3, 1, 2, 1, 2.5], "first_decreases_then_increases", False),
     ([3, 1, 2], "first_decreases_then_increases", True), ([1, 2, 3], "first_decreases_then_increases", False),
     ([1, 3, 2, 2.5, 4], "rises_falls_rises", True), ([1, 3, 2, 1], "rises_falls_rises", False),
     ([1, 3, 2, 1, 1.5], "rises_falls_rises", False),
