@@ -385,6 +385,9 @@ KEY_METRICS = [("rms_delta", 1e6, "RMS δ (µm)"), ("rms_a", 1.0, "RMS a (m/s²)
                ("f_peak_z", 1.0, "spectral peak z (Hz)")]
 
 VERDICT = {True: ("ok", "reproduced"), False: ("no", "not reproduced"), None: ("na", "not checked")}
+# A control row (`control = true`: what explains another row, not the paper's words) is
+# printed as a control, never as a failure of the reproduction.
+CONTROL = {True: ("ctl", "control holds"), False: ("ctl", "control does not hold"), None: ("na", "not checked")}
 
 
 def claims_table(written: list[dict]) -> list[str]:
@@ -406,10 +409,10 @@ def claims_table(written: list[dict]) -> list[str]:
                 if v is None:
                     cells.append("<td class='na'>—</td>")
                     continue
-                cls, word = VERDICT[v["verdict"]]
+                cls, word = (CONTROL if claim.get("control") else VERDICT)[v["verdict"]]
                 cells.append(f"<td class='{cls}'><b>{word}</b><br><small>{html.escape(v['detail'])}</small></td>")
-            failed = any(v["verdict"] is not True for v in mine.values())
-            explanation = claim.get("explanation", "") if failed else claim.get("note", "")
+            # Shown whenever there is one: a row that passes may pass with a caveat.
+            explanation = " ".join(filter(None, [claim.get("explanation", ""), claim.get("note", "")]))
             rows.append(f"<tr><td><a href='#{s.name}'>§{html.escape(str(claim.get('section', '')))} "
                         f"{html.escape(claim.get('figure', s.figure))}</a></td><td>{html.escape(claim.get('paper', claim.get('text', '')))}</td>"
                         + "".join(cells) + f"<td>{html.escape(explanation)}</td></tr>")
@@ -444,7 +447,7 @@ def false_alarm_section(written: list[dict]) -> tuple[list[str], dict]:
 STYLE = ("body{font-family:sans-serif;max-width:95em;margin:1.5em auto;line-height:1.4}"
          "img{max-width:100%;border:1px solid #ddd;margin:0.3em 0}table{border-collapse:collapse;font-size:0.85em}"
          "td,th{border:1px solid #ccc;padding:0.2em 0.5em;vertical-align:top}.ok{color:#070}.no{color:#b00}"
-         ".na{color:#666}table.claims small{color:#333}table.claims td:nth-child(2){min-width:14em}"
+         ".na{color:#666}.ctl{color:#235}table.claims small{color:#333}table.claims td:nth-child(2){min-width:14em}"
          "table.claims td:last-child{min-width:24em}")
 
 
