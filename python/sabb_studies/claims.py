@@ -151,6 +151,22 @@ def _mark(ok: bool) -> str:
     return " ✓" if ok else " ✗"
 
 
+def _decided_by(claim: dict, one) -> tuple[bool | None, str]:
+    """The verdict of ``one(metric)`` on every metric of the claim (all must hold), and
+    beside it, not deciding, each of its ``shown`` metrics: which one the paper means is not
+    always clear, so every candidate is printed and the row says which decides and why."""
+    decided = [one(m) for m in checked_metrics(claim)]
+    verdicts = [ok for ok, _ in decided]
+    verdict = None if any(v is None for v in verdicts) else all(verdicts)
+    text = "; ".join(t for _, t in decided)
+    if claim.get("basis"):
+        text = f"verdict on {', '.join(checked_metrics(claim))} ({claim['basis']}): {text}"
+    shown = [one(m)[1] for m in claim.get("shown", [])]
+    if shown:
+        text += " — shown, not deciding: " + "; ".join(shown)
+    return verdict, text
+
+
 def checked_metrics(claim: dict) -> list[str]:
     """The metrics a claim's verdict rests on: its `checks`, `metrics` or `metric`."""
     if "checks" in claim:
@@ -225,11 +241,13 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
         return ok, f"amplitude at {analysis.line_name(claim['line'])} in a_{claim['axis']}: " + ", ".join(
             f"{a:.3g}" for a in amplitudes) + " m/s²" + _mark(ok)
     if kind == "compare":
-        m = claim["metric"]
-        small, large = _run_at(runs, claim["smaller_at"])["metrics"][m], _run_at(runs, claim["larger_at"])["metrics"][m]
-        ok = small < large
-        return ok, (f"{m}: {_value(m, small)} at {study.sweep} = {claim['smaller_at']:g}, {_value(m, large)} at "
-                    f"{claim['larger_at']:g}" + _mark(ok))
+        def one(m):
+            small = _run_at(runs, claim["smaller_at"])["metrics"][m]
+            large = _run_at(runs, claim["larger_at"])["metrics"][m]
+            ok = small < large
+            return ok, (f"{m}: {_value(m, small)} at {study.sweep} = {claim['smaller_at']:g}, {_value(m, large)} at "
+                        f"{claim['larger_at']:g}" + _mark(ok))
+        return _decided_by(claim, one)
     if kind == "peak_at_unbalance":
         m = claim["metric"]
         p = runs[0]["parameters"]
@@ -245,16 +263,17 @@ def check(claim: dict, runs: list[dict], study, regime: str, others: dict[str, l
         ok = all(abs(x - 1.0) <= within for x in ratios)
         return ok, f"{m}/{ref}: " + ", ".join(f"{x:.3f}" for x in ratios) + f" (within {within:g} of 1 needed)" + _mark(ok)
     if kind == "odd_even":
-        m = claim["metric"]
-        by_value = {r["value"]: r["metrics"][m] for r in runs}
-        results, parts = [], []
-        for v, x in sorted(by_value.items()):
-            if v % 2 == 1 and v - 1 in by_value and v + 1 in by_value:
-                neighbours = 0.5 * (by_value[v - 1] + by_value[v + 1])
-                ok = x < neighbours
-                results.append(ok)
-                parts.append(f"{v:g}: {_value(m, x)} vs {_value(m, neighbours)}" + _mark(ok))
-        return (all(results) if results else None), f"{m}, odd N against the mean of its even neighbours: " + "; ".join(parts)
+        def one(m):
+            by_value = {r["value"]: r["metrics"][m] for r in runs}
+            results, parts = [], []
+            for v, x in sorted(by_value.items()):
+                if v % 2 == 1 and v - 1 in by_value and v + 1 in by_value:
+                    neighbours = 0.5 * (by_value[v - 1] + by_value[v + 1])
+                    ok = x < neighbours
+                    results.append(ok)
+                    parts.append(f"{v:g}: {_value(m, x)} vs {_value(m, neighbours)}" + _mark(ok))
+            return (all(results) if results else None), f"{m}, odd N against the mean of its even neighbours: " + "; ".join(parts)
+        return _decided_by(claim, one)
     if kind == "slower_than":
         other = [r for r in others.get(claim["study"], []) if r["regime"] == regime]
         if not other:

@@ -162,3 +162,25 @@ def test_a_row_checks_every_quantity_it_names_and_no_other():
             checked = {q for q, (_, families) in QUANTITIES.items() if any(m.startswith(families) for m in metrics)}
             assert checked == named, f"{path.name}, {claim['figure']}: names {sorted(named)}, checks {metrics}"
     assert rows >= 7, rows
+
+
+def test_a_comparison_decides_on_its_metrics_and_only_shows_the_others():
+    """Issue 32, §2, Fig. 13d–e: the verdict rests on the metrics the row names (all of them);
+    the other candidates are printed beside it, marked as not deciding."""
+    from types import SimpleNamespace
+
+    study = SimpleNamespace(sweep="N_b", inputs={"omega_s": 50.0})
+    values = {15: {"a": 1.0, "b": 2.0, "c": 3.0}, 16: {"a": 2.0, "b": 3.0, "c": 1.0}}
+    runs = [{"value": v, "metrics": m} for v, m in values.items()]
+    claim = {"kind": "compare", "smaller_at": 15, "larger_at": 16, "metrics": ["a", "b"], "shown": ["c"],
+             "basis": "why"}
+    ok, detail = claims.check(claim, runs, study, "stiff", {})
+    assert ok is True and "verdict on a, b (why)" in detail and "shown, not deciding: c" in detail
+    assert claims.check(claim | {"metrics": ["a", "c"]}, runs, study, "stiff", {})[0] is False
+    # The paper's "average accelerations": Fig. 13d and 13e decide on the mean |a| of every axis.
+    rows = [c for c in tomllib.loads((STUDIES / "09_balls.toml").read_text())["claim"]
+            if c["kind"] in ("compare", "odd_even")]
+    assert len(rows) == 2
+    for c in rows:
+        assert claims.checked_metrics(c) == ["mean_abs_a_x", "mean_abs_a_y", "mean_abs_a_z"] and c["basis"]
+        assert "rms_a" in c["shown"]
