@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import ctypes
+import shutil
 import time
 
 import numpy as np
@@ -88,9 +89,10 @@ class Element:
     def __init__(self, path, sigma):
         md = read_model_description(path)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.unzipped = extract(path)
         self.fmu = FMU2Model(
             guid=md.guid,
-            unzipDirectory=extract(path),
+            unzipDirectory=self.unzipped,
             modelIdentifier=md.modelExchange.modelIdentifier,
             instanceName="journal",
         )
@@ -127,6 +129,8 @@ class Element:
     def free(self):
         self.fmu.terminate()
         self.fmu.freeInstance()
+        self.fmu.freeLibrary()
+        shutil.rmtree(self.unzipped, ignore_errors=True)
 
 
 def journal_on_element(element, y0, mass=2.0, g=9.81, e=CASE["e"], omega=CASE["omega_s"], load=LOAD):
