@@ -31,6 +31,16 @@ pub enum Interface {
     ModelExchange,
 }
 
+impl Interface {
+    /// Its name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Interface::CoSimulation => "co-simulation",
+            Interface::ModelExchange => "model exchange",
+        }
+    }
+}
+
 impl Phase {
     pub(crate) const fn bit(self) -> u32 {
         1 << self as u8
@@ -194,19 +204,17 @@ pub(crate) fn guarded<T: HasCore>(
     body: impl FnOnce(&mut T) -> Outcome,
 ) -> Status {
     let (phase, interface) = (this.core().phase, this.core().interface);
-    let other = match interface {
-        Interface::CoSimulation => mask::MODEL_EXCHANGE,
-        Interface::ModelExchange => mask::CO_SIMULATION,
+    let (other, other_mask) = match interface {
+        Interface::CoSimulation => (Interface::ModelExchange, mask::MODEL_EXCHANGE),
+        Interface::ModelExchange => (Interface::CoSimulation, mask::CO_SIMULATION),
     };
-    if allowed & other != 0 {
-        let (belongs, was) = match interface {
-            Interface::CoSimulation => ("model exchange", "co-simulation"),
-            Interface::ModelExchange => ("co-simulation", "model exchange"),
-        };
-        return this.core().fail(
-            function,
-            &format!("is a function of {belongs}; this instance was instantiated for {was} (fmuType)"),
+    if allowed & other_mask != 0 {
+        let message = format!(
+            "is a function of {}; this instance was instantiated for {} (fmuType)",
+            other.name(),
+            interface.name()
         );
+        return this.core().fail(function, &message);
     }
     if phase.bit() & allowed == 0 {
         return this.core().fail(function, &format!("not allowed in the {phase:?} state (illegal call sequence)"));

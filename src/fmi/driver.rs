@@ -63,7 +63,6 @@ pub trait Model: Sized + 'static {
     /// The model's part of an FMU state besides its settings.
     type Payload: Clone + PartialEq + Debug;
 
-    fn variables() -> &'static [VariableInfo];
     fn lookup(vr: u32) -> Option<&'static VariableInfo>;
     /// Inputs all zero, the shape of [`Model::Inputs`].
     fn zero_inputs() -> Self::Inputs;
@@ -110,11 +109,9 @@ pub trait Model: Sized + 'static {
     }
 
     // ------------------------------------------------------------ model exchange
-    /// The value references of the continuous states and of their derivatives, in the
-    /// order of the state vector, and the number of event indicators (all generated from
-    /// the variable table).
+    /// The value references of the continuous states, in the order of the state vector,
+    /// and the number of event indicators (both generated from the variable table).
     const STATES: &'static [u32];
-    const DERIVATIVES: &'static [u32];
     const EVENT_INDICATORS: usize;
 
     /// fmi2SetTime.
@@ -202,11 +199,7 @@ impl<M: Model> Driver<M> {
             #[cfg(feature = "panic-injection")]
             panic_in_next_step: false,
         };
-        let kind = match interface {
-            Interface::CoSimulation => "co-simulation",
-            Interface::ModelExchange => "model exchange",
-        };
-        driver.core.log_event(&format!("fmi2Instantiate: {} created ({kind})", M::CREATED));
+        driver.core.log_event(&format!("fmi2Instantiate: {} created ({})", M::CREATED, interface.name()));
         driver
     }
 
@@ -315,7 +308,7 @@ impl<M: Model> Variables for Driver<M> {
     fn real_values(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), Refusal> {
         let (model, x) = self.split();
         for (value, &r) in values.iter_mut().zip(vrs) {
-            let v = variable(M::lookup, r, Kind::Real)?;
+            let v = Self::variable(r, Kind::Real)?;
             *value = match v.causality {
                 Causality::Input => x.io.value.as_ref()[r as usize],
                 _ => model.real_value(&x, v)?,
@@ -327,7 +320,7 @@ impl<M: Model> Variables for Driver<M> {
     fn integer_values(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), Refusal> {
         let (model, x) = self.split();
         for (value, &r) in values.iter_mut().zip(vrs) {
-            *value = model.integer_value(&x, variable(M::lookup, r, Kind::Integer)?)?;
+            *value = model.integer_value(&x, Self::variable(r, Kind::Integer)?)?;
         }
         Ok(())
     }

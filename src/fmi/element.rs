@@ -13,7 +13,7 @@ use super::core::{check_settable, physics_refuses, refuse, variable, Interface, 
 use super::driver::{Context, Driver, Experiment, Io, Model};
 use super::state::{decode_params, encode_params, DecodeError, Decoder, Encoder};
 use super::variables::element::{
-    derivative_of, lookup, output, start, vr, Quantity, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES,
+    derivative_of, lookup, output, start, vr, Quantity, EVENT_INDICATORS, GUID, STATES, VARIABLES,
 };
 use super::variables::{Causality, Kind, VariableInfo};
 
@@ -393,10 +393,6 @@ impl Model for Element {
     type Settings = ElementSettings;
     type Payload = ElementPayload;
 
-    fn variables() -> &'static [VariableInfo] {
-        VARIABLES
-    }
-
     fn lookup(vr: u32) -> Option<&'static VariableInfo> {
         lookup(vr)
     }
@@ -535,7 +531,6 @@ impl Model for Element {
     }
 
     const STATES: &'static [u32] = &STATES;
-    const DERIVATIVES: &'static [u32] = &DERIVATIVES;
     const EVENT_INDICATORS: usize = EVENT_INDICATORS;
 
     fn set_time(&mut self, t: f64) {

@@ -11,7 +11,7 @@ use crate::simulation::{nominal_state, Simulation, DEFAULT_TOLERANCE};
 use super::core::{physics_refuses, refuse, Outcome, Phase, Refusal, Status};
 use super::driver::{Context, Driver, Experiment, Io, Model};
 use super::state::{DecodeError, Decoder, Encoder};
-use super::variables::{lookup, DERIVATIVES, EVENT_INDICATORS, GUID, STATES, VARIABLES};
+use super::variables::{lookup, EVENT_INDICATORS, GUID, STATES};
 
 mod access;
 mod config;
@@ -115,10 +115,6 @@ impl Model for Sabb {
     type Settings = Config;
     type Payload = Payload;
 
-    fn variables() -> &'static [super::variables::VariableInfo] {
-        VARIABLES
-    }
-
     fn lookup(vr: u32) -> Option<&'static super::variables::VariableInfo> {
         lookup(vr)
     }
@@ -209,7 +205,6 @@ impl Model for Sabb {
     }
 
     const STATES: &'static [u32] = &STATES;
-    const DERIVATIVES: &'static [u32] = &DERIVATIVES;
     const EVENT_INDICATORS: usize = EVENT_INDICATORS;
 
     fn set_time(&mut self, t: f64) {

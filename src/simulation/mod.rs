@@ -234,16 +234,22 @@ impl Simulation {
     /// it are those at shaft angle `window` ([`Simulation::window_after`]): the relation
     /// is frozen between events, as model exchange asks.
     pub fn state_derivative(&self, u: &Inputs, window: Option<f64>) -> State {
-        let problem = BearingProblem::new(&self.bearing, InputRamp::constant(*u), &self.cache);
         let y = &self.now.state;
+        self.with_window(InputRamp::constant(*u), window, |problem| problem.evaluation(y, u).state_derivative(y, u))
+    }
+
+    /// `f` of the problem of inputs `ramp` with the balls over a rectangular spall those at
+    /// shaft angle `window` (without one, or without such a spall, those at each state's own
+    /// angle); what the cache learnt with that window is forgotten after.
+    fn with_window<T>(&self, ramp: InputRamp, window: Option<f64>, f: impl FnOnce(&BearingProblem) -> T) -> T {
+        let problem = BearingProblem::new(&self.bearing, ramp, &self.cache);
         match window.filter(|_| self.bearing.spall_jumps()) {
             Some(theta) => {
-                let problem = problem.with_spall_window(self.bearing.angles(theta));
-                let f = problem.evaluation(y, u).state_derivative(y, u);
+                let value = f(&problem.with_spall_window(self.bearing.angles(theta)));
                 self.cache.forget_spall_window();
-                f
+                value
             }
-            None => problem.evaluation(y, u).state_derivative(y, u),
+            None => f(&problem),
         }
     }
 
@@ -253,16 +259,7 @@ impl Simulation {
     pub fn state_derivative_along(&self, u: &Inputs, window: Option<f64>, dy: &State, du: &Inputs) -> State {
         use crate::solver::OdeProblem;
         let ramp = InputRamp { t0: 0.0, value: *u, rate: *du };
-        let problem = BearingProblem::new(&self.bearing, ramp, &self.cache);
-        let l = match window.filter(|_| self.bearing.spall_jumps()) {
-            Some(theta) => {
-                let problem = problem.with_spall_window(self.bearing.angles(theta));
-                let l = problem.linearize(0.0, &self.now.state);
-                self.cache.forget_spall_window();
-                l
-            }
-            None => problem.linearize(0.0, &self.now.state),
-        };
+        let l = self.with_window(ramp, window, |problem| problem.linearize(0.0, &self.now.state));
         l.dfdy * dy + l.dfdt
     }
 
