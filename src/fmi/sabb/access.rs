@@ -79,8 +79,7 @@ impl Sabb {
         if let Some(d) = variables::derivative_of(v.vr).and_then(lookup) {
             return self.real(x, d);
         }
-        self.current_outputs(x)?;
-        let sim = self.sim.as_ref().ok_or_else(|| refuse("the FMU was not initialized"))?;
+        let sim = self.current_simulation(x)?;
         let (inputs, rates) = (bearing_inputs(&x.io.value), bearing_inputs(&x.io.rate));
         let exact = match out.quantity {
             Quantity::CageSpeed => Some(sim.bearing().cage_speed(rates.omega_s)),
